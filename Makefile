@@ -9,6 +9,8 @@ $(BIN)/envlight: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
+	# bytecode now: where PYTHONDONTWRITEBYTECODE is set, every run would recompile (~50 ms)
+	$(BIN)/python -m compileall -q envlight
 	touch $@
 
 install: $(BIN)/envlight

@@ -343,6 +343,8 @@ def intensity_thesis(mean_luminance_region: float, max_luminance: float) -> floa
 
 def _find_regions(luma: np.ndarray, normalised: np.ndarray, params: DetectParams, grow: float) -> tuple[np.ndarray, list[dict[str, object]]]:
     """Rounds of eq 4.4 + hysteresis growth + eq 4.5; returns candidate labels and records."""
+    import cv2
+
     h, w = luma.shape
     labels = np.zeros((h, w), dtype=np.int32)
     available = np.ones((h, w), dtype=bool)
@@ -351,12 +353,14 @@ def _find_regions(luma: np.ndarray, normalised: np.ndarray, params: DetectParams
     next_label = 1
     label_sizes: dict[int, float] = {}
     for round_index in range(params.rounds):
-        candidates = np.where(available, normalised, -np.inf)
-        peak = float(np.max(candidates)) if candidates.size else -np.inf
+        if not available.any():
+            break
+        mask = available.view(np.uint8)
+        peak = float(cv2.minMaxLoc(normalised, mask=mask)[1])  # the largest available value
         if not peak > 0.0:
             break
         if round_index > 0:
-            peak_luma = float(np.max(np.where(available, luma, -np.inf)))
+            peak_luma = float(cv2.minMaxLoc(luma, mask=mask)[1])
             if not peak_luma > params.stop_ratio * background:
                 break
         seeds = available & threshold(normalised, params.threshold, peak=peak)
@@ -430,8 +434,13 @@ def _split_anchor(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int], lu
     az = column_azimuths(w)
     row_weight = row_solid_angles(h, w) * np.cos(row_elevations(h))
     weight = row_weight[rows] * (1.0 if luma is None else np.maximum(luma[rows, cols], 0.0))
-    everywhere = np.broadcast_to(row_weight[:, None] * (1.0 if luma is None else np.maximum(luma, 0.0)), (h, w))
-    for wt, sin_az, cos_az in ((weight, np.sin(az[cols]), np.cos(az[cols])), (everywhere, np.sin(az), np.cos(az))):
+
+    def everywhere() -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # only if the region's own is undefined
+        wt = np.broadcast_to(row_weight[:, None] * (1.0 if luma is None else np.maximum(luma, 0.0)), (h, w))
+        return wt, np.sin(az), np.cos(az)
+
+    for weights in (lambda: (weight, np.sin(az[cols]), np.cos(az[cols])), everywhere):
+        wt, sin_az, cos_az = weights()
         sx, sz, total = float(np.sum(wt * sin_az)), float(np.sum(wt * cos_az)), float(np.sum(wt))
         if total > 0.0 and math.hypot(sx, sz) > 1e-6 * total:
             return math.atan2(sx, sz)

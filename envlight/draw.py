@@ -13,16 +13,16 @@ def display_image(pixels: np.ndarray, *, linear: bool = True) -> np.ndarray:
     """Linear ``(H, W, 3)`` radiance → 8-bit sRGB for display.
 
     Exposure puts the mean luminance at 0.18, then Reinhard's global operator
-    ``x / (1 + x)`` (Reinhard et al. 2002, eq. 3) compresses highlights; encoded
-    (thesis-mode) input is only clipped. Output ``(H, W, 3) uint8``.
+    ``x / (1 + x)`` (Reinhard et al. 2002, eq. 3; times 2, :func:`linear_to_srgb_8bit`'s
+    ``"reinhard2"`` curve) compresses highlights; encoded (thesis-mode) input is only
+    clipped. Output ``(H, W, 3) uint8``.
     """
     from envlight.detect import luminance
 
     image = np.asarray(pixels, dtype=np.float32)
     if linear:
         mean = float(np.mean(luminance(image)))
-        exposed = image * np.float32(0.18 / mean) if mean > 0 else image
-        return linear_to_srgb_8bit(exposed / (1.0 + exposed) * np.float32(2.0))
+        return linear_to_srgb_8bit(image, exposure=0.18 / mean if mean > 0 else 1.0, curve="reinhard2")
     return (np.clip(image, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 

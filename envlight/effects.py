@@ -223,19 +223,22 @@ def effective_radius_deg(pixels: np.ndarray, direction: np.ndarray, radius_deg: 
         return float(radius_deg)
     el = row_elevations(h)[rows][:, None]
     az = column_azimuths(w)[cols][None, :]
-    cosine = (np.sin(az) * np.cos(el)) * direction[0] + np.sin(el) * direction[1] + (-np.cos(az) * np.cos(el)) * direction[2]
-    angle = np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
-    luma = np.asarray(pixels[np.ix_(rows, cols)], dtype=np.float64) @ LUMA_REC709
-    inside = angle <= radius
-    ring = (angle > radius) & (angle <= outer)
+    cos_el = np.cos(el)
+    cosine = (np.sin(az) * direction[0] - np.cos(az) * direction[2]) * cos_el + np.sin(el) * direction[1]
+    # angles compared and ordered through their cosines (arccos is decreasing): one arccos
+    luma = (np.asarray(pixels[np.ix_(rows, cols)], dtype=np.float32) @ LUMA_REC709.astype(np.float32)).astype(np.float64)
+    cos_inner, cos_outer = math.cos(math.radians(radius)), math.cos(math.radians(outer))
+    inside = cosine >= cos_inner
+    ring = (cosine < cos_inner) & (cosine >= cos_outer)
     background = float(np.median(luma[ring])) if ring.any() else 0.0
-    omega = np.broadcast_to(row_solid_angles(h, w)[rows][:, None], angle.shape)
+    omega = np.broadcast_to(row_solid_angles(h, w)[rows][:, None], cosine.shape)
     energy = np.maximum(luma[inside] - background, 0.0) * omega[inside]
     if not energy.size or not float(np.sum(energy)) > 0.0:
         return float(radius_deg)
-    order = np.argsort(angle[inside], kind="stable")
-    cumulative = np.cumsum(energy[order])
-    half = angle[inside][order][min(int(np.searchsorted(cumulative, 0.5 * cumulative[-1])), order.size - 1)]
+    closest_first = np.argsort(-cosine[inside], kind="stable")
+    cumulative = np.cumsum(energy[closest_first])
+    nearest = cosine[inside][closest_first][min(int(np.searchsorted(cumulative, 0.5 * cumulative[-1])), closest_first.size - 1)]
+    half = math.degrees(math.acos(min(max(float(nearest), -1.0), 1.0)))
     return float(min(math.sqrt(2.0) * half, radius_deg if radius_deg > 0 else math.sqrt(2.0) * half))
 
 

@@ -60,13 +60,18 @@ def downsample_truth(truth: np.ndarray, width: int = TRUTH_WIDTH) -> np.ndarray:
     return cv2.resize(np.asarray(truth, dtype=np.float32), target, interpolation=cv2.INTER_AREA)
 
 
+#: Pixels summed in float32 at a time by :func:`brute_force_irradiance` (block sums are
+#: added in float64, so the rounding error stays near 1e-6 of the result whatever the map size).
+QUADRATURE_BLOCK = 32768
+
+
 def irradiance_quadrature(radiance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The quadrature of :func:`brute_force_irradiance` for one map: pixel directions
-    ``ω_p`` ``(P, 3)`` and ``L_p Ω_p`` ``(P, 3)``, float64 — compute once, reuse for many normals."""
+    ``ω_p`` ``(P, 3)`` and ``L_p Ω_p`` ``(P, 3)``, float32 — compute once, reuse for many normals."""
     h, w = radiance.shape[:2]
-    dirs = direction_grid(h, w, dtype=np.float64).reshape(-1, 3)
+    dirs = direction_grid(h, w, dtype=np.float64).reshape(-1, 3).astype(np.float32)
     weighted = (np.asarray(radiance, dtype=np.float64) * row_solid_angles(h, w)[:, None, None]).reshape(-1, 3)
-    return dirs, weighted
+    return dirs, weighted.astype(np.float32)
 
 
 def brute_force_irradiance(radiance: np.ndarray, normals: np.ndarray, *, chunk: int = 32,
@@ -76,17 +81,22 @@ def brute_force_irradiance(radiance: np.ndarray, normals: np.ndarray, *, chunk: 
     ``E(n) = Σ_p L_p Ω_p max(0, n · ω_p)`` over every pixel ``p`` (exact per-row solid
     angles ``Ω_p``). ``radiance``: ``(H, W, 3)`` finite; ``normals``: unit ``(N, 3)``;
     ``quadrature``: :func:`irradiance_quadrature` of ``radiance``, if already computed;
-    ``chunk`` normals at a time (32 keeps the (chunk, H·W) float64 temporaries near 8 MB for
-    a 256-column map: 3× faster than 256 at a time).
+    ``chunk`` normals at a time (32 keeps the (chunk, H·W) temporaries near 4 MB for a
+    256-column map: 3× faster than 256 at a time). Products and sums are float32 within
+    blocks of :data:`QUADRATURE_BLOCK` pixels, the block sums float64: 2.8× faster than
+    float64 throughout for 400 normals on a 256 × 128 map, measured once, and within 4e-7
+    of it there.
     Returns ``(N, 3)`` float64 (radiance units × sr). Cost ``O(N H W)``; downsample large
     maps first (:func:`downsample_truth`).
     """
     dirs, weighted = quadrature if quadrature is not None else irradiance_quadrature(radiance)
-    normals = np.asarray(normals, dtype=np.float64)
-    out = np.empty((normals.shape[0], 3))
+    normals = np.asarray(normals, dtype=np.float32)
+    out = np.zeros((normals.shape[0], 3))
     for start in range(0, normals.shape[0], chunk):
-        cosines = np.maximum(normals[start : start + chunk] @ dirs.T, 0.0)
-        out[start : start + chunk] = cosines @ weighted
+        for block in range(0, dirs.shape[0], QUADRATURE_BLOCK):
+            cosines = normals[start : start + chunk] @ dirs[block : block + QUADRATURE_BLOCK].T
+            np.maximum(cosines, 0.0, out=cosines)
+            out[start : start + chunk] += cosines @ weighted[block : block + QUADRATURE_BLOCK]
     return out
 
 

@@ -366,18 +366,22 @@ def read_panorama(
     return panorama
 
 
-#: Rows linearised at a time by :func:`_to_small_panorama` (a multiple of every factor used).
-STRIP_ROWS = 256
+#: Rows of the decoded image linearised at a time by :func:`_to_small_panorama` (rounded
+#: down to a multiple of the downsampling factor). Strips this small stay in cache: with two
+#: threads, 64-row strips took an 8K JPEG's linearise + downsample from 137 ms to 63 ms.
+STRIP_ROWS = 64
 
 
 def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: int, bgr: bool = False) -> Panorama:
     """Decode codes to linear light and area-downsample to ``width`` columns.
 
-    For 8-bit input whose size divides exactly, strip by strip (INTER_AREA with an integer
-    factor is a box mean of factor × factor blocks, so strips give the same result as the
-    whole image); otherwise the whole image is converted first. The clipped fraction is
-    the box mean of "any channel at code 255" (or 65535). ``bgr``: ``raw`` is in OpenCV's
-    channel order (or grey), reversed only once small (an 8K BGR→RGB pass cost 0.18 s).
+    For 8-bit input whose size is an integer multiple of the target, strip by strip, the
+    strips shared among one thread per CPU (OpenCV releases the GIL; INTER_AREA with an
+    integer factor is a box mean of factor × factor blocks, so strips give the same result
+    as the whole image); otherwise the whole image is converted first. The clipped fraction
+    is the box mean of "any channel at code 255" (or 65535), skipped for strips with no
+    such pixel. ``bgr``: ``raw`` is in OpenCV's channel order (or grey), reversed only once
+    small (an 8K BGR→RGB pass cost 0.18 s).
     """
     cv2 = _cv2()
     h, w = raw.shape[:2]
@@ -393,18 +397,31 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     top = np.iinfo(raw.dtype).max
     table = srgb_decode_table(8 if raw.dtype == np.uint8 else 16, linearise=linearise)
     factor = w // width
-    exact = w == factor * width and h == factor * target[1] and raw.dtype == np.uint8 and STRIP_ROWS % factor == 0
-    step = STRIP_ROWS if exact else h
+    exact = w == factor * width and h == factor * target[1] and raw.dtype == np.uint8
+    step = factor * max(1, STRIP_ROWS // factor) if exact else h
     pixels = np.empty((target[1], target[0], 3), np.float32)
     clipped = np.empty((target[1], target[0]), np.float32)
-    for start in range(0, h, step):
+
+    def strip(start: int) -> None:
         block = raw[start : start + step]
         rows = (target[1] * block.shape[0]) // h if exact else target[1]
         lo = (start * target[1]) // h
         linear = cv2.LUT(block, table) if raw.dtype == np.uint8 else table[block]
         pixels[lo : lo + rows] = cv2.resize(linear, (target[0], rows), interpolation=cv2.INTER_AREA)
         below = cv2.inRange(block, (0, 0, 0), (top - 1,) * 3)  # 255 where no channel is at the top code
-        clipped[lo : lo + rows] = cv2.resize(below.astype(np.float32), (target[0], rows), interpolation=cv2.INTER_AREA)
+        if cv2.countNonZero(below) == below.size:
+            clipped[lo : lo + rows] = 255.0
+        else:
+            clipped[lo : lo + rows] = cv2.resize(below.astype(np.float32), (target[0], rows), interpolation=cv2.INTER_AREA)
+
+    starts = range(0, h, step)
+    if len(starts) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(strip, starts))  # list(): re-raises a strip's exception here
+    else:
+        strip(0)
     clipped = 1.0 - clipped * np.float32(1.0 / 255.0)
     if bgr:
         pixels = cv2.cvtColor(pixels, cv2.COLOR_BGR2RGB)

@@ -8,6 +8,8 @@ output folder and a frozen options dataclass, does its file I/O through
 from __future__ import annotations
 
 import dataclasses
+import functools
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -130,12 +132,35 @@ def output_folders(outdir: str | Path, paths: list[str] | tuple[str, ...]) -> di
     return folders
 
 
+def _prepare_detection() -> None:
+    """Import what detection uses and build the CCT method's Planckian table."""
+    from envlight import cct, draw, effects, metadata, rig, sun  # noqa: F401
+
+    cct.planckian_table()
+
+
+@functools.cache
+def prepare_detection() -> threading.Thread:
+    """Start :func:`_prepare_detection` in a thread, once per process, and return it.
+
+    :func:`read_for_detect` starts it just before decoding (after the metadata, whose
+    Python work would otherwise share the GIL with it): the decode releases the GIL, so the
+    imports and the table (≈ 0.08 s) are done meanwhile on the other core;
+    :func:`detect_panorama` joins it first. Safe because envlight's module-level imports
+    form no cycle (concurrent imports of a cycle could deadlock).
+    """
+    thread = threading.Thread(target=_prepare_detection, name="envlight-prepare", daemon=True)
+    thread.start()
+    return thread
+
+
 def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None) -> tuple[Any, Any, dict[str, Any]]:
     """Run detection on a loaded panorama; returns ``(analysis image, DetectResult, document)``.
 
     ``metadata``: the file's :class:`envlight.metadata.PhotoMetadata` (None: nothing known);
     see :func:`_detect_photo` for what it adds.
     """
+    prepare_detection().join()
     from envlight.effects import apply_effects
     from envlight.sun import orient_lights
 
@@ -158,6 +183,7 @@ def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]
         metadata = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
     if metadata.crop is not None and not job.allow_aspect:
         job = dataclasses.replace(job, allow_aspect=True)
+    prepare_detection()  # meanwhile: the decode below releases the GIL
     return read_for_job(path, job, reduced=metadata.crop is None), metadata
 
 

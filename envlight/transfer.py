@@ -27,28 +27,56 @@ def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
     return np.where(lin <= 0.0031308, lin * 12.92, 1.055 * lin ** (1.0 / 2.4) - 0.055).astype(np.float32)
 
 
-#: Index steps of :func:`linear_to_srgb_8bit`'s table over [0, 1].
+#: Index steps of :func:`linear_to_srgb_8bit`'s tables over [0, 1].
 ENCODE_TABLE_STEPS = 65535
 
 
-def linear_to_srgb_8bit(linear: np.ndarray) -> np.ndarray:
-    """Linear light → 8-bit sRGB codes, ``round(255 · linear_to_srgb(L))``, by a 65536-entry
-    table indexed by ``round(65535 · clip(L, 0, 1))`` (for display: 0.07 s instead of 0.21 s
-    on a 2048×1024 image, measured once; indexing moves ``L`` by at most half a step, i.e. the
-    code by at most 12.92 · 255 · 0.5 / 65535 ≈ 0.025 before rounding, so rare codes at a
-    rounding edge differ by 1).
-    Domain: any real (NaN → 0); range: uint8 of the same shape.
+def _clip_curve(x: np.ndarray) -> np.ndarray:
+    return x
+
+
+def _reinhard2_curve(x: np.ndarray) -> np.ndarray:
+    return 2.0 * x / (1.0 + x)
+
+
+#: Tone curves ``t(x)`` of :func:`linear_to_srgb_8bit` on ``x`` in [0, 1] (both reach 1 at 1).
+TONE_CURVES = {"clip": _clip_curve, "reinhard2": _reinhard2_curve}
+
+
+def linear_to_srgb_8bit(linear: np.ndarray, *, exposure: float = 1.0, curve: str = "clip") -> np.ndarray:
+    """Linear light → 8-bit sRGB codes ``round(255 · linear_to_srgb(t(x)))``, ``x = clip(exposure · L, 0, 1)``.
+
+    ``curve`` (:data:`TONE_CURVES`): ``"clip"``, ``t(x) = x``; ``"reinhard2"``, Reinhard's
+    global operator ``x / (1 + x)`` (Reinhard et al. 2002, eq. 3) times 2, so that ``x ≥ 1``
+    is white. For display: one 65536-entry table per curve, indexed by ``round(65535 · x)``,
+    the index computed in one OpenCV pass (``cv2.multiply`` to uint16 rounds and saturates:
+    2 ms instead of 34 ms for numpy's clip-scale-cast on a 2048×1024 RGB image, measured
+    once). Indexing moves ``x`` by at most half a step, i.e. the code by at most
+    ``max t' · 12.92 · 255 · 0.5 / 65535`` ≈ 0.05 before rounding, so rare codes at a
+    rounding edge differ by 1. Domain: any real (NaN → 0); range: uint8 of the same shape.
     """
-    table = _encode_table()
-    lin = np.nan_to_num(np.asarray(linear, dtype=np.float32), nan=0.0)
-    index = (np.clip(lin, 0.0, 1.0) * np.float32(ENCODE_TABLE_STEPS) + np.float32(0.5)).astype(np.uint16)
-    return table[index]
+    import cv2
+
+    from envlight.errors import check_choice
+
+    check_choice("curve", curve, TONE_CURVES)
+    lin = np.ascontiguousarray(linear, dtype=np.float32)
+    if lin.size == 0:
+        return np.zeros(lin.shape, dtype=np.uint8)
+    column = lin.reshape(-1, 1)  # one channel: OpenCV applies a scalar to the first channel only
+    if np.isnan(column).any():
+        column = np.nan_to_num(column, nan=0.0)
+    if column.shape[0] <= 4:  # OpenCV would read an array of up to 4 elements as a scalar
+        column = np.concatenate([column, np.zeros((5, 1), np.float32)])
+    index = cv2.multiply(column, float(exposure) * ENCODE_TABLE_STEPS, dtype=cv2.CV_16U)[: lin.size]
+    return _encode_table(curve)[index].reshape(lin.shape)
 
 
 @functools.cache
-def _encode_table() -> np.ndarray:
-    steps = np.arange(ENCODE_TABLE_STEPS + 1, dtype=np.float32) / np.float32(ENCODE_TABLE_STEPS)
-    table = (linear_to_srgb(steps) * np.float32(255.0) + np.float32(0.5)).astype(np.uint8)
+def _encode_table(curve: str) -> np.ndarray:
+    steps = np.arange(ENCODE_TABLE_STEPS + 1, dtype=np.float64) / ENCODE_TABLE_STEPS
+    toned = TONE_CURVES[curve](steps).astype(np.float32)
+    table = (linear_to_srgb(toned) * np.float32(255.0) + np.float32(0.5)).astype(np.uint8)
     table.flags.writeable = False
     return table
 

@@ -65,6 +65,26 @@ def test_constant_environment_irradiance_is_pi_L() -> None:
     np.testing.assert_allclose(e, np.broadcast_to(np.pi * radiance, e.shape), rtol=2e-3)
 
 
+def test_brute_force_float32_blocks_match_a_float64_sum(monkeypatch) -> None:
+    # Reference: the quadrature written out in float64, E(n) = Σ L Ω max(0, n·ω); the float32
+    # block sums must agree to float32 precision, with one block or many (block of 1000 px).
+    from conftest import rtol
+
+    from envlight.evaluate import QUADRATURE_BLOCK
+    from envlight.frame import row_solid_angles
+
+    rng = np.random.default_rng(5)
+    radiance = (rng.random((64, 128, 3)) ** 8 * 100).astype(np.float32)  # a few bright pixels
+    normals = fibonacci_normals(40)
+    dirs = direction_grid(64, 128, dtype=np.float64).reshape(-1, 3)
+    weighted = (radiance.astype(np.float64) * row_solid_angles(64, 128)[:, None, None]).reshape(-1, 3)
+    expected = np.maximum(normals @ dirs.T, 0.0) @ weighted
+    np.testing.assert_allclose(brute_force_irradiance(radiance, normals), expected, rtol=rtol(np.float32))
+    assert QUADRATURE_BLOCK > dirs.shape[0]
+    monkeypatch.setattr("envlight.evaluate.QUADRATURE_BLOCK", 1000)
+    np.testing.assert_allclose(brute_force_irradiance(radiance, normals, chunk=7), expected, rtol=rtol(np.float32))
+
+
 def test_sphere_occludes_known_rays() -> None:
     points = np.array([[2.0, 0.0, 0.0]])
     toward_centre = np.array([-2.0, 1.0, 0.0]) / np.sqrt(5.0)

@@ -203,6 +203,32 @@ def test_help_and_version_are_fast_imports():
     assert "envlight, version" in version.stdout
 
 
+@pytest.mark.parametrize("preset, expected", [(None, "1"), ("3", "3")])
+def test_cli_runs_numpy_with_one_blas_thread_unless_told(preset, expected):
+    # main() sets OPENBLAS_NUM_THREADS before numpy loads (importing the CLI must not load it)
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if preset is not None:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    code = ("import os, sys\nimport envlight.cli as c\nprint('NUMPY', 'numpy' in sys.modules)\ntry:\n    c.main(['--version'])\n"
+            "except SystemExit:\n    pass\nprint('BLAS', os.environ.get('OPENBLAS_NUM_THREADS'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    assert "NUMPY False" in out and f"BLAS {expected}" in out
+
+
+def test_detection_preparation_runs_once_and_builds_the_cct_table():
+    from envlight import cct, jobs
+
+    thread = jobs.prepare_detection()
+    assert jobs.prepare_detection() is thread
+    thread.join(timeout=60)
+    assert not thread.is_alive()
+    cct.planckian_table.cache_clear()
+    jobs._prepare_detection()
+    assert cct.planckian_table.cache_info().currsize == 1
+
+
 @pytest.mark.corpus
 def test_corpus_detect_end_to_end(tmp_path, capsys):
     paths = sorted(str(p) for p in CORPUS.glob("*.exr"))
@@ -217,13 +243,17 @@ def test_corpus_detect_end_to_end(tmp_path, capsys):
             assert np.linalg.norm(light["direction"]) == pytest.approx(1.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("size", [(64, 128), (60, 120)])  # exact strips, and a non-integer factor
-def test_loader_downsample_matches_decode_then_resize(tmp_path, size):
+@pytest.mark.parametrize(
+    "size, strip_rows",
+    [((64, 128), 64), ((64, 128), 8), ((96, 192), 64), ((60, 120), 64)],  # one strip; 8 strips (threads);
+)  # factor 6: strips of 60 rows, the last one short; a non-integer factor (whole image)
+def test_loader_downsample_matches_decode_then_resize(tmp_path, monkeypatch, size, strip_rows):
     from envlight.detect import analysis_image
 
+    monkeypatch.setattr(io, "STRIP_ROWS", strip_rows)
     rng = np.random.default_rng(3)
-    codes = rng.integers(0, 256, size=(*size, 3), dtype=np.uint8)
-    codes[5:9, 10:20] = 255  # a clipped patch
+    codes = rng.integers(0, 255, size=(*size, 3), dtype=np.uint8)  # nothing clipped but the patch
+    codes[5:9, 10:20] = 255  # a clipped patch across a strip boundary (8-row strips)
     cv2.imwrite(str(tmp_path / "p.png"), codes)
     small = io.read_panorama(tmp_path / "p.png", max_width=32)
     full = io.read_panorama(tmp_path / "p.png")

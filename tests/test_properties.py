@@ -377,6 +377,16 @@ def test_transfer_functions_stay_in_range(values):
     assert codes.dtype == np.uint8 and codes.shape == v.shape
     exact = np.floor(encoded * np.float32(255.0) + np.float32(0.5))
     assert np.abs(codes.astype(np.float32) - exact).max() <= 1.0
+    # the display curve: x = clip(exposure · L, 0, 1), codes of sRGB(2x / (1 + x)) (Reinhard ×2)
+    x = np.clip(np.nan_to_num(v.astype(np.float64) * 3.0, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    toned = np.floor(transfer.linear_to_srgb(2.0 * x / (1.0 + x)) * np.float32(255.0) + np.float32(0.5))
+    codes = transfer.linear_to_srgb_8bit(v, exposure=3.0, curve="reinhard2")
+    assert codes.shape == v.shape and np.abs(codes.astype(np.float32) - toned).max() <= 1.0
+
+
+def test_display_tone_curve_must_be_one_of_the_listed():
+    with pytest.raises(ParameterError, match="curve"):
+        transfer.linear_to_srgb_8bit(np.zeros(3), curve="filmic")
 
 
 @SETTINGS

@@ -9,6 +9,7 @@ Errors become one line on stderr and an exit code (see :mod:`envlight.errors`);
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from typing import Any
 
@@ -62,6 +63,10 @@ def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: run the CLI and map every failure to an exit code."""
     from envlight.errors import INTERNAL_ERROR_EXIT_CODE, EnvlightError
 
+    # One BLAS thread unless the user says otherwise (read when numpy loads, which is after
+    # this): envlight's matrix products are small, and OpenBLAS's spinning worker threads
+    # took the second core from OpenCV's threads and the decode (docs/performance.md).
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = sys.argv[1:] if argv is None else argv
     verbose = any(a in ("-v", "--verbose") for a in args)
     try:
