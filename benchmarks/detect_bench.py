@@ -9,7 +9,12 @@ measures, side by side in one run, medians over ``--repeat`` runs:
   linearise and area-downsample to the analysis width; detect with effects; artefacts);
 * whole process: ``envlight detect X.jpg`` as a subprocess vs a subprocess that only does
   ``cv2.imread`` of the same file (both pay interpreter start-up), with each child's peak
-  RSS (``ru_maxrss`` from ``os.wait4``) against the size of the float32 image.
+  RSS (``ru_maxrss`` from ``os.wait4``) against the size of the float32 image. Both children
+  get the caller's environment: the envlight CLI sets ``OPENBLAS_NUM_THREADS=1`` for itself
+  (unless set), the imread script runs as a user would type it; the baseline is also timed
+  with ``OPENBLAS_NUM_THREADS=1`` (numpy's BLAS threads slow the bare script's start-up).
+
+This process itself runs numpy with one BLAS thread, as the CLI does.
 
 Prints a Markdown table (paste it into docs/performance.md).
 """
@@ -17,6 +22,7 @@ Prints a Markdown table (paste it into docs/performance.md).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -24,7 +30,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
+USER_ENV = dict(os.environ)  # what the children get
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads: as the CLI runs
+
+import cv2  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -64,9 +73,9 @@ print(time.perf_counter() - start, usage.ru_maxrss * 1024, status)
 """
 
 
-def child(args: list[str]) -> tuple[float, int]:
+def child(args: list[str], env: dict[str, str] | None = None) -> tuple[float, int]:
     """Wall time (s) and peak RSS (bytes) of one child process (see :data:`LAUNCHER`)."""
-    out = subprocess.run([sys.executable, "-c", LAUNCHER, *args], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", LAUNCHER, *args], capture_output=True, text=True, check=True, env=env or USER_ENV)
     elapsed, rss, status = out.stdout.split()
     if int(status) != 0:
         raise RuntimeError(f"{args} failed: {out.stderr}")
@@ -77,12 +86,14 @@ def measure(width: int, folder: Path, repeat: int) -> dict[str, float]:
     """Side-by-side medians for one panorama width."""
     path = make_jpeg(width, folder)
     job = DetectJob()
-    whole, rss, base = [], [], []
+    whole, rss, base, base_blas1 = [], [], [], []
+    imread = [sys.executable, "-c", f"import cv2; cv2.imread({str(path)!r})"]
     for _ in range(repeat):  # first, while this process is small; interleaved, so load changes hit both alike
         t, r = child([sys.executable, "-m", "envlight", "-q", "detect", str(path), "-o", str(folder / "cli")])
         whole.append(t)
         rss.append(r)
-        base.append(child([sys.executable, "-c", f"import cv2; cv2.imread({str(path)!r})"])[0])
+        base.append(child(imread)[0])
+        base_blas1.append(child(imread, env={**USER_ENV, "OPENBLAS_NUM_THREADS": "1"})[0])
     t_imread, _ = timed(lambda: cv2.imread(str(path)), repeat)
     t_read, (pano, metadata) = timed(lambda: read_for_detect(path, job), repeat)
     detect_panorama(pano, job, metadata)  # warm-up (first CCT call builds the Planck table)
@@ -99,6 +110,8 @@ def measure(width: int, folder: Path, repeat: int) -> dict[str, float]:
         "whole": statistics.median(whole),
         "whole_imread": statistics.median(base),
         "whole_ratio": statistics.median(w / b for w, b in zip(whole, base)),
+        "whole_imread_blas1": statistics.median(base_blas1),
+        "whole_ratio_blas1": statistics.median(w / b for w, b in zip(whole, base_blas1)),
         "rss_mb": statistics.median(rss) / 2**20,
         "rss_ratio": statistics.median(rss) / float_bytes,
     }
@@ -112,13 +125,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         rows = [measure(int(s), Path(tmp), args.repeat) for s in args.sizes.split(",")]
     print("| width | cv2.imread | read (decode, linearise, downsample) | detect + effects | write artefacts | in-process / imread "
-          "| whole process | imread process | whole / imread | peak RSS | RSS / float32 image |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| whole process | imread process | whole / imread | imread process, 1 BLAS thread | whole / that | peak RSS | RSS / float32 image |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['width']} | {r['imread']*1000:.0f} ms | {r['read']*1000:.0f} ms | {r['detect']*1000:.0f} ms | {r['write']*1000:.0f} ms "
             f"| {r['inproc_ratio']:.2f}× | {r['whole']:.2f} s | {r['whole_imread']:.2f} s | {r['whole_ratio']:.2f}× "
-            f"| {r['rss_mb']:.0f} MB | {r['rss_ratio']:.2f}× |"
+            f"| {r['whole_imread_blas1']:.2f} s | {r['whole_ratio_blas1']:.2f}× | {r['rss_mb']:.0f} MB | {r['rss_ratio']:.2f}× |"
         )
 
 

@@ -60,17 +60,20 @@ def sh_project(radiance: np.ndarray, weight: np.ndarray | None = None) -> np.nda
     of products of a function of elevation and one of {1, sin φ, cos φ, sin 2φ, cos 2φ}, so
     one ``(H, W) @ (W, 5)`` product per channel replaces building the direction grid.
     """
+    radiance = np.asarray(radiance)
+    if radiance.dtype not in (np.float32, np.float64):
+        radiance = radiance.astype(np.float64)
     h, w = radiance.shape[:2]
     az = column_azimuths(w)
     harmonics = np.stack([np.ones(w), np.sin(az), np.cos(az), np.sin(2 * az), np.cos(2 * az)], axis=1)
-    data = radiance
-    if weight is not None:  # OpenCV's product: 6.6 ms against numpy's broadcast 13 ms at 2048 × 1024
-        import cv2
-
-        dtype = np.float64 if radiance.dtype == np.float64 else np.float32
-        data = cv2.multiply(np.ascontiguousarray(radiance, dtype=dtype), cv2.merge([np.asarray(weight, dtype=dtype)] * 3))
+    harmonics = harmonics.astype(radiance.dtype)
     # (H, 3, W) @ (W, 5) -> (H, 3, 5): per row, per channel, sums against each harmonic.
-    sums = np.matmul(np.transpose(data, (0, 2, 1)), harmonics.astype(data.dtype)).astype(np.float64)
+    sums = np.matmul(np.transpose(radiance, (0, 2, 1)), harmonics).astype(np.float64)
+    if weight is not None:  # only the rows the weight changes are weighted and summed again
+        weight = np.asarray(weight, dtype=radiance.dtype)
+        changed = np.flatnonzero(np.any(weight != 1.0, axis=1))
+        data = radiance[changed] * weight[changed][:, :, None]
+        sums[changed] = np.matmul(np.transpose(data, (0, 2, 1)), harmonics).astype(np.float64)
     el = row_elevations(h)
     s, c = np.sin(el), np.cos(el)
     omega = row_solid_angles(h, w)

@@ -293,6 +293,8 @@ def label_regions(mask: np.ndarray) -> tuple[np.ndarray, int]:
         if ids.size > 1:
             union_pairs(np.full(ids.size - 1, ids[0]), ids[1:])
     roots = np.array([find(i) for i in range(count)], dtype=np.int64)
+    if np.array_equal(roots, np.arange(count)):
+        return labels, count - 1  # nothing joined across the seam or a pole: already dense
     _, dense = np.unique(roots, return_inverse=True)  # roots sorted: background root 0 stays 0
     return dense.astype(np.int32)[labels], int(dense.max())
 
@@ -370,9 +372,10 @@ def _find_regions(luma: np.ndarray, normalised: np.ndarray, params: DetectParams
         seeded = seeded[seeded > 0]
         if seeded.size == 0:
             break
-        keep = np.zeros(count + 1, dtype=bool)
-        keep[seeded] = True
-        region_labels = np.where(keep[region_labels], region_labels, 0)
+        if seeded.size < count:  # drop the grown regions that hold no seed
+            keep = np.zeros(count + 1, dtype=bool)
+            keep[seeded] = True
+            region_labels = np.where(keep[region_labels], region_labels, 0)
         sizes = region_sizes(region_labels, count, measure=params.size_measure)
         touching = _touching_labels(labels, region_labels) if next_label > 1 else {}
         pixels_of = _region_pixels(region_labels, count)
