@@ -178,6 +178,18 @@ def fold_into_sh(sh: np.ndarray, direction: np.ndarray, irradiance: np.ndarray) 
     return np.asarray(sh, dtype=np.float64) + np.outer(sh_basis(np.asarray(direction, dtype=np.float64)), irradiance)
 
 
+def merge_into_sh(sh: np.ndarray, pair: list[Any], merged: Any) -> np.ndarray:
+    """SH of the ambient when the lights ``pair`` become the one light ``merged``:
+    ``c_i += Σ_pair E_k Y_i(d_k) − E_m Y_i(d_m)`` (:func:`fold_into_sh` of the pair, minus
+    the merged light). The rig's irradiance then keeps the pair's bands l ≤ 2 exactly — the
+    merged light only moves the energy the order-2 SH cannot hold — and ``c_0`` is unchanged
+    (``E_m = Σ E_k`` to the records' rounding). ``pair``, ``merged``: objects with ``direction``
+    and ``irradiance``."""
+    for light in pair:
+        sh = fold_into_sh(sh, light.direction, light.irradiance)
+    return fold_into_sh(sh, merged.direction, -np.asarray(merged.irradiance, dtype=np.float64))
+
+
 def merge_direction(directions: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Irradiance-weighted mean direction ``Σ w_i d_i / |Σ w_i d_i|`` of unit ``directions``.
 
@@ -549,7 +561,8 @@ def decide_effects(
                     continue  # the sun keeps its solar-position direction and its own energy
                 merged = _Light(_merged_record(a.record, b.record, document), tuple(sorted(a.sources + b.sources)))
                 rest = [light for k, light in enumerate(lights) if k not in (i, j)] + [merged]
-                options.append((scorer.error(rest, sh) - error, "merge", (i, j, separation, merged, rest)))
+                new_sh = merge_into_sh(sh, [a, b], merged)
+                options.append((scorer.error(rest, new_sh) - error, "merge", (i, j, separation, merged, rest, new_sh)))
             if not options:
                 break
             # near-duplicates merge before any light is folded (cheapest merge first)
@@ -572,7 +585,7 @@ def decide_effects(
                 folded.append(entry)
                 lights, sh = rest, new_sh
             else:
-                i, j, separation, merged, rest = payload
+                i, j, separation, merged, rest, new_sh = payload
                 a, b = lights[i], lights[j]
                 entry = {
                     "from": [list(a.sources), list(b.sources)], "into": list(merged.sources),
@@ -580,10 +593,11 @@ def decide_effects(
                     "error_increase": _round(increase),
                     "reason": (f"{separation:.2f}° apart < {params.merge_factor} × ({a.radius:.2f}° + {b.radius:.2f}°): "
                                f"near-duplicates cast one shadow and one highlight; merged (summed irradiance, "
-                               f"irradiance-weighted direction), diffuse error {increase:+.4f} <= {params.max_step_increase}"),
+                               f"irradiance-weighted direction; the SH keeps the pair's order <= 2 irradiance), "
+                               f"diffuse error {increase:+.4f} <= {params.max_step_increase}"),
                 }
                 merges.append(entry)
-                lights = rest
+                lights, sh = rest, new_sh
             steps.append({"op": op, **entry})
             error += increase
             lights.sort(key=lambda light: (-light.luminance, light.sources))

@@ -22,6 +22,7 @@ from envlight.effects import (
     fold_into_sh,
     log_luminance_stats,
     merge_direction,
+    merge_into_sh,
     penumbra_ratio,
     sh_directional_fraction,
 )
@@ -314,6 +315,36 @@ def test_fold_into_sh_is_the_projection_of_a_delta():
     out = fold_into_sh(np.zeros((9, 3)), d, e)
     np.testing.assert_allclose(out, np.outer(sh_basis(d), e), rtol=1e-12)
     assert out[0] == pytest.approx(e * Y0)  # energy: the constant band grows by E·Y0
+
+
+@settings(max_examples=25, deadline=None)
+@given(azimuth=st.floats(-180, 180), elevation=st.floats(-80, 80), apart=st.floats(0.5, 30.0),
+       weights=st.tuples(st.floats(0.01, 10.0), st.floats(0.01, 10.0)))
+def test_merge_keeps_the_pairs_order_two_irradiance(azimuth, elevation, apart, weights):
+    # The rig's irradiance E(n) = Σ E_k max(0, n·d_k) + SH, least-squares projected on the 9
+    # order-2 basis functions over 2000 Fibonacci normals: the same before and after the merge
+    # (merge_into_sh), while the full irradiance does change (the bands l >= 3 move).
+    from envlight.frame import azimuth_elevation_to_direction
+
+    da = azimuth_elevation_to_direction(math.radians(azimuth), math.radians(elevation))
+    db = azimuth_elevation_to_direction(math.radians(azimuth + apart), math.radians(elevation))
+    lights = [{"direction": list(d), "irradiance": [w, w, w]} for d, w in zip((da, db), weights)]
+    sh = np.outer(sh_basis(np.array([0.0, 1.0, 0.0])), [0.3, 0.3, 0.3])
+    md = merge_direction(np.array([da, db]), np.array(weights))
+    merged = {"direction": list(md), "irradiance": [sum(weights)] * 3}
+
+    class _L:  # what merge_into_sh reads of a light
+        def __init__(self, r):
+            self.direction, self.irradiance = np.array(r["direction"]), np.array(r["irradiance"])
+
+    new_sh = merge_into_sh(sh, [_L(x) for x in lights], _L(merged))
+    normals = fibonacci_normals(2000)
+    before = rig_irradiance({"lights": lights, "ambient": {"sh": sh}}, normals)
+    after = rig_irradiance({"lights": [merged], "ambient": {"sh": new_sh}}, normals)
+    basis = sh_basis(normals)
+    low = np.linalg.lstsq(basis, before, rcond=None)[0]
+    np.testing.assert_allclose(np.linalg.lstsq(basis, after, rcond=None)[0], low, atol=2e-3 * float(np.abs(low).max()))
+    np.testing.assert_allclose(new_sh[0], sh[0], rtol=1e-12)  # c_0: the energy, unchanged
 
 
 def test_penumbra_ratio_values():
