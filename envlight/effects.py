@@ -346,12 +346,13 @@ def _turn_about_y(directions: np.ndarray, angle: float) -> np.ndarray:
     return np.stack([x * c - z * s, y, z * c + x * s], axis=1)
 
 
-def _merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any]) -> dict[str, Any]:
+def _merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any], *, cct: bool = True) -> dict[str, Any]:
     """The contract record of lights ``a`` and ``b`` merged: summed irradiance and solid
     angle, irradiance-weighted direction, bounding-cone angular radius, colour = summed
-    irradiance / summed solid angle (CCT recomputed), brightest peak, the brighter light's
-    eq 4.9 intensity, solid-angle-weighted clipped fraction."""
-    from envlight.cct import correlated_colour_temperature
+    irradiance / summed solid angle (CCT recomputed; ``cct=False`` leaves it null, for a
+    candidate that is only scored), brightest peak, the brighter light's eq 4.9 intensity,
+    solid-angle-weighted clipped fraction."""
+    from envlight.cct import CCTResult, correlated_colour_temperature
     from envlight.rig import round_sig
 
     da, db = np.asarray(a["direction"], dtype=np.float64), np.asarray(b["direction"], dtype=np.float64)
@@ -371,7 +372,7 @@ def _merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any
     peak = peak_a if peak_a @ LUMA_REC709 >= peak_b @ LUMA_REC709 else peak_b
     brighter = a if wa >= wb else b
     method = str(document.get("params", {}).get("cct_method", "ohno2013"))
-    cct = correlated_colour_temperature(colour, method=method)
+    cct = correlated_colour_temperature(colour, method=method) if cct else CCTResult(None, None, "not computed")
     sa, sb = float(a.get("solid_angle_sr", 0.0)), float(b.get("solid_angle_sr", 0.0))
     clipped = (sa * float(a.get("clipped_fraction", 0.0)) + sb * float(b.get("clipped_fraction", 0.0))) / area if area > 0 else 0.0
 
@@ -559,7 +560,7 @@ def decide_effects(
                 separation = float(angular_distance_deg(a.direction, b.direction))
                 if separation >= params.merge_factor * (a.radius + b.radius) or "sun" in (a.record.get("kind"), b.record.get("kind")):
                     continue  # the sun keeps its solar-position direction and its own energy
-                merged = _Light(_merged_record(a.record, b.record, document), tuple(sorted(a.sources + b.sources)))
+                merged = _Light(_merged_record(a.record, b.record, document, cct=False), tuple(sorted(a.sources + b.sources)))
                 rest = [light for k, light in enumerate(lights) if k not in (i, j)] + [merged]
                 new_sh = merge_into_sh(sh, [a, b], merged)
                 options.append((scorer.error(rest, new_sh) - error, "merge", (i, j, separation, merged, rest, new_sh)))
@@ -587,6 +588,8 @@ def decide_effects(
             else:
                 i, j, separation, merged, rest, new_sh = payload
                 a, b = lights[i], lights[j]
+                merged = dataclasses.replace(merged, record=_merged_record(a.record, b.record, document))  # with its CCT
+                rest = rest[:-1] + [merged]
                 entry = {
                     "from": [list(a.sources), list(b.sources)], "into": list(merged.sources),
                     "separation_deg": _round(separation), "radii_deg": [_round(a.radius), _round(b.radius)],
