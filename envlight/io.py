@@ -380,8 +380,9 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     integer factor is a box mean of factor × factor blocks, so strips give the same result
     as the whole image); otherwise the whole image is converted first. The clipped fraction
     is the box mean of "any channel at code 255" (or 65535), skipped for strips with no
-    such pixel. ``bgr``: ``raw`` is in OpenCV's channel order (or grey), reversed only once
-    small (an 8K BGR→RGB pass cost 0.18 s).
+    such code (one max per strip: 5 ms for an 8K JPEG against 43 ms for the per-pixel
+    test). ``bgr``: ``raw`` is in OpenCV's channel order (or grey), reversed only once small
+    (an 8K BGR→RGB pass cost 0.18 s).
     """
     cv2 = _cv2()
     h, w = raw.shape[:2]
@@ -408,10 +409,10 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
         lo = (start * target[1]) // h
         linear = cv2.LUT(block, table) if raw.dtype == np.uint8 else table[block]
         pixels[lo : lo + rows] = cv2.resize(linear, (target[0], rows), interpolation=cv2.INTER_AREA)
-        below = cv2.inRange(block, (0, 0, 0), (top - 1,) * 3)  # 255 where no channel is at the top code
-        if cv2.countNonZero(below) == below.size:
+        if cv2.minMaxLoc(block.reshape(block.shape[0], -1))[1] < top:  # no code at the top: nothing clipped
             clipped[lo : lo + rows] = 255.0
         else:
+            below = cv2.inRange(block, (0, 0, 0), (top - 1,) * 3)  # 255 where no channel is at the top code
             clipped[lo : lo + rows] = cv2.resize(below.astype(np.float32), (target[0], rows), interpolation=cv2.INTER_AREA)
 
     starts = range(0, h, step)
