@@ -27,8 +27,9 @@ the frames (``cv2.createCalibrateDebevec``): radiance error only.
 
 Cliplevel: the rig error of detection on the merge as it reads today (an HDR, no clip
 level) against the same merge handed to detection with ``clip_level`` = the clipped value
-(so detect's LDR clip priors apply), when any pixel is clipped — a measurement for a possible
-change in detect, not what ``envlight detect merged.exr`` does.
+(so detect's LDR clip priors apply), when any pixel is clipped, once with the LDR region
+growth that a clip level selects and once with detect's HDR growth kept — a measurement for
+a possible change in detect, not what ``envlight detect merged.exr`` does.
 
 Pseudo: the EV 0 frame alone (mid-grey, JPEG) vs its pseudo-HDR (thesis defaults and sRGB)
 vs the real −8…+2 bracket: peak/median luminance ratio and rig error.
@@ -40,6 +41,7 @@ Timing: 6-frame brackets (−8…+2 EV) of courtyard upscaled to each width; med
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -52,6 +54,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from envlight import hdr, io  # noqa: E402
+from envlight.detect import HDR_GROW  # noqa: E402
 from envlight.evaluate import (  # noqa: E402
     brute_force_irradiance,
     downsample_truth,
@@ -164,9 +167,9 @@ def calibrate(quality: int) -> None:
 
 def cliplevel(quality: int) -> None:
     print(f"\n### Rig error if detect were told the merge's clip level (JPEG q{quality})\n")
-    print("| scene | base | bracket | clipped px | as HDR (today) | with clip_level = clipped value |")
-    print("| --- | --- | --- | --- | --- | --- |")
-    today, told = [], []
+    print("| scene | base | bracket | clipped px | as HDR (today) | with clip_level = clipped value | the same, HDR growth kept |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    today, told, told_hdr = [], [], []
     for name in NAMES:
         truth = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
         truth_e = brute_force_irradiance(downsample_truth(truth), NORMALS)
@@ -175,15 +178,20 @@ def cliplevel(quality: int) -> None:
                 frames, times = hdr.simulate_bracket(truth, evs, scale=scale, jpeg_quality=quality)
                 merged = hdr.merge_bracket(frames, times)
                 errors = []
-                for clip_level in (None, max(merged.clipped_value) if merged.clipped.any() else None):
+                clip = max(merged.clipped_value) if merged.clipped.any() else None
+                hdr_growth = dataclasses.replace(JOB, params=dataclasses.replace(JOB.params, grow=HDR_GROW))
+                for clip_level, job in ((None, JOB), (clip, JOB), (clip, hdr_growth)):
                     pano = io.Panorama(pixels=merged.radiance, path="merged.exr", kind="hdr", linearised=True, bit_depth=32,
                                        clip_level=clip_level, nonfinite_pixels=0, negative_pixels=0)
-                    _, _, document = detect_panorama(pano, JOB)
+                    _, _, document = detect_panorama(pano, job)
                     errors.append(relative_rmse(rig_irradiance(document, NORMALS), truth_e))
-                today.append(errors[0])
-                told.append(errors[1])
-                print(f"| {name} | {base} | {bracket} | {int(merged.clipped.sum())} | {errors[0]:.4f} | {errors[1]:.4f} |", flush=True)
-    print(f"| **mean** | | | | **{statistics.mean(today):.4f}** | **{statistics.mean(told):.4f}** |")
+                for column, error in zip((today, told, told_hdr), errors):
+                    column.append(error)
+                print(f"| {name} | {base} | {bracket} | {int(merged.clipped.sum())} | " + " | ".join(f"{e:.4f}" for e in errors) + " |", flush=True)
+    means = " | ".join(f"**{statistics.mean(c):.4f}**" for c in (today, told, told_hdr))
+    counts = " | ".join(str(sum(e <= 0.08 for e in c)) for c in (today, told, told_hdr))
+    print(f"| **mean** | | | | {means} |")
+    print(f"| **cases ≤ 0.08** | | | | {counts} |")
 
 
 def pseudo(quality: int) -> None:
