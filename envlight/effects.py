@@ -181,7 +181,8 @@ def fold_into_sh(sh: np.ndarray, direction: np.ndarray, irradiance: np.ndarray) 
 def merge_into_sh(sh: np.ndarray, pair: list[Any], merged: Any) -> np.ndarray:
     """SH of the ambient when the lights ``pair`` become the one light ``merged``:
     ``c_i += Σ_pair E_k Y_i(d_k) − E_m Y_i(d_m)`` (:func:`fold_into_sh` of the pair, minus
-    the merged light). The rig's irradiance then keeps the pair's bands l ≤ 2 exactly — the
+    the merged light; each term the projection of a delta of radiance, Ramamoorthi & Hanrahan
+    2001 eq. 7). The rig's irradiance then keeps the pair's bands l ≤ 2 exactly — the
     merged light only moves the energy the order-2 SH cannot hold — and ``c_0`` is unchanged
     (``E_m = Σ E_k`` to the records' rounding). ``pair``, ``merged``: objects with ``direction``
     and ``irradiance``."""
