@@ -26,15 +26,17 @@ def display_image(pixels: np.ndarray, *, linear: bool = True) -> np.ndarray:
     return (np.clip(image, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-def overlay(pixels: np.ndarray, lights: list[dict[str, Any]], *, source_size: tuple[int, int] | None = None, linear: bool = True) -> np.ndarray:
+def overlay(pixels: np.ndarray, lights: list[dict[str, Any]], *, source_size: tuple[int, int] | None = None, linear: bool = True,
+            shown: np.ndarray | None = None) -> np.ndarray:
     """The panorama with each light circled, numbered and its CCT written; ``(H, W, 3) uint8``.
 
     ``lights`` are the ``lights`` records of a rig document (what a renderer gets); their
     ``pixel`` is in the file's ``source_size`` (width, height), scaled here to ``pixels``.
+    ``shown``: :func:`display_image` of ``pixels`` if already computed (it is drawn on a copy).
     """
     import cv2
 
-    canvas = np.ascontiguousarray(display_image(pixels, linear=linear))
+    canvas = np.array(shown) if shown is not None else np.ascontiguousarray(display_image(pixels, linear=linear))
     h, w = canvas.shape[:2]
     sw, sh = source_size or (w, h)
     scale = max(w / 1024.0, 0.4)

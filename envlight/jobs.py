@@ -275,24 +275,43 @@ def detect_file(path: str | Path, outdir: str | Path | None, job: DetectJob, *, 
     ``OUTDIR/<stem>`` (see :func:`output_folders`).
     """
     panorama, metadata = read_for_detect(path, job)
+    shown = _display_meanwhile(panorama.pixels, job) if outdir is not None and job.images else None
     image, result, document = detect_panorama(panorama, job, metadata)
     if outdir is None:
         return JobResult(str(path), document, ())
     folder = output_folder(outdir, path) if folder is None else folder
-    written = write_detect_artefacts(folder, image, result, document, job)
+    # the early display image is of the loaded pixels: used if detection analysed those very
+    # pixels (not a yaw-rolled, cropped-canvas or pseudo-HDR copy)
+    display = shown.result() if shown is not None and image is panorama.pixels else None
+    written = write_detect_artefacts(folder, image, result, document, job, shown=display)
     return JobResult(str(path), document, tuple(str(p) for p in written))
 
 
-def write_detect_artefacts(folder: Path, image: Any, result: Any, document: dict[str, Any], job: DetectJob) -> list[Path]:
+def _display_meanwhile(pixels: Any, job: DetectJob) -> Any:
+    """Start the overlay's tone-mapped display image of ``pixels`` in a thread (a Future): it
+    needs no detection result, and numpy/OpenCV release the GIL, so it runs beside detection."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from envlight.draw import display_image
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="envlight-display")
+    future = pool.submit(display_image, pixels, linear=not job.params.thesis)
+    pool.shutdown(wait=False)
+    return future
+
+
+def write_detect_artefacts(folder: Path, image: Any, result: Any, document: dict[str, Any], job: DetectJob, *,
+                           shown: Any = None) -> list[Path]:
     """Write lights.json (last, so its presence means the set is complete) and the rest.
 
     If any write fails, the files this call already wrote are removed again (and the
     folder, if this call created it and it is left empty), so no half set remains.
+    ``shown``: the display image of ``image`` if already computed (:func:`envlight.draw.overlay`).
     """
     written: list[Path] = []
     created = [p for p in (folder, *folder.parents) if not p.exists()]
     try:
-        _write_detect_artefacts(folder, image, result, document, job, written)
+        _write_detect_artefacts(folder, image, result, document, job, written, shown)
     except BaseException:
         for target in written:
             target.unlink(missing_ok=True)
@@ -305,7 +324,8 @@ def write_detect_artefacts(folder: Path, image: Any, result: Any, document: dict
     return written
 
 
-def _write_detect_artefacts(folder: Path, image: Any, result: Any, document: dict[str, Any], job: DetectJob, written: list[Path]) -> None:
+def _write_detect_artefacts(folder: Path, image: Any, result: Any, document: dict[str, Any], job: DetectJob, written: list[Path],
+                            shown: Any = None) -> None:
     from envlight.draw import label_mask, overlay
     from envlight.rig import params_to_dict
 
@@ -323,7 +343,7 @@ def _write_detect_artefacts(folder: Path, image: Any, result: Any, document: dic
         written.append(folder / "mask.png")
         crop = (document.get("metadata") or {}).get("crop")  # pixels of a partial sphere are in its full canvas
         size = (int(crop["full_width"]), int(crop["full_height"])) if crop else (int(document["input"]["width"]), int(document["input"]["height"]))
-        io.write_image(folder / "overlay.jpg", overlay(image, document["lights"], source_size=size, linear=not result.params.thesis))
+        io.write_image(folder / "overlay.jpg", overlay(image, document["lights"], source_size=size, linear=not result.params.thesis, shown=shown))
         written.append(folder / "overlay.jpg")
     io.write_json(folder / "lights.json", document)
     written.append(folder / "lights.json")

@@ -130,6 +130,22 @@ def pano_file(tmp_path):
     return path
 
 
+@pytest.mark.parametrize("yaw", [0.0, 90.0])
+def test_overlay_drawn_on_the_early_display_image_is_the_direct_one(tmp_path, pano_file, yaw):
+    # detect_file tone-maps the loaded pixels beside detection; with --yaw detection analyses
+    # a rolled copy, and the overlay must then be drawn on that copy, not on the early image.
+    from envlight import draw
+    from envlight.jobs import DetectJob, detect_file, detect_panorama, read_for_detect
+
+    job = DetectJob(yaw_deg=yaw, read_metadata=False)
+    detect_file(pano_file, tmp_path / "out", job)
+    panorama, metadata = read_for_detect(pano_file, job)
+    image, _, document = detect_panorama(panorama, job, metadata)
+    size = (document["input"]["width"], document["input"]["height"])
+    io.write_image(tmp_path / "expected.jpg", draw.overlay(image, document["lights"], source_size=size))
+    assert np.array_equal(cv2.imread(str(tmp_path / "out" / "pano" / "overlay.jpg")), cv2.imread(str(tmp_path / "expected.jpg")))
+
+
 def test_detect_writes_contract_artefacts(tmp_path, pano_file, capsys):
     code, out, err = _run(["detect", str(pano_file), "-o", str(tmp_path / "out"), "--keep-stages"], capsys)
     assert code == 0, err
