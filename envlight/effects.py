@@ -309,10 +309,29 @@ def _rig(lights: list[_Light], sh: np.ndarray) -> dict[str, Any]:
     return {"ambient": {"sh": sh}, "lights": [light.record for light in lights]}
 
 
-class _Scorer:
+def _clean(pixels: np.ndarray) -> np.ndarray:
+    """``pixels`` as float32 ``(H, W, 3)``, non-finite and negative values set to 0 as the loader does."""
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] != 3:
+        raise ParameterError(f"pixels must have shape (H, W, 3); got {pixels.shape}")
+    if not np.isfinite(pixels).all() or float(np.min(pixels, initial=0.0)) < 0.0:
+        pixels = np.maximum(np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+    return pixels
+
+
+def prepare_scoring(pixels: np.ndarray, params: EffectsParams = EffectsParams()) -> Scorer:
+    """The adaptive step's truth for ``pixels`` (the 400-normal brute-force irradiance at
+    ``params.truth_width`` columns), to hand to :func:`decide_effects` as ``scoring`` when it
+    can be computed ahead, e.g. beside detection (it needs no detection result). It is used
+    only for this very array object and these ``params``."""
+    return Scorer(_clean(pixels), params, source=pixels)
+
+
+class Scorer:
     """Diffuse-irradiance error of a rig against the panorama's brute-force irradiance."""
 
-    def __init__(self, pixels: np.ndarray, params: EffectsParams) -> None:
+    def __init__(self, pixels: np.ndarray, params: EffectsParams, *, source: Any = None) -> None:
+        self.pixels, self.params, self.source = pixels, params, source
         # The evaluation grid turns with the content: the panorama is rolled so that its
         # brightest column (largest column sum of luminance; rolling permutes the sums
         # exactly) comes first, and the Fibonacci normals are turned by the same angle. So
@@ -468,6 +487,7 @@ def decide_effects(
     params: EffectsParams = EffectsParams(),
     *,
     rig: str = "adaptive",
+    scoring: Scorer | None = None,
 ) -> Effects:
     """Decide the effects a scene calls for and, with ``rig="adaptive"``, simplify its rig.
 
@@ -475,18 +495,19 @@ def decide_effects(
     ``direction``, ``irradiance``, ``angular_radius_deg``…, ``ambient.sh``). ``pixels``: the
     ``(H, W, 3)`` linear panorama the document was detected from (any width; it is
     area-downsampled to ``params.truth_width``). ``rig="full"`` keeps every light (the thesis
-    behaviour) and only decides shadows, ambient, specular and reflections.
+    behaviour) and only decides shadows, ambient, specular and reflections. ``scoring``:
+    :func:`prepare_scoring` of ``pixels`` computed ahead (ignored if it was prepared from
+    another array or with other ``params``).
 
     Lights of the result are ranked by irradiance; ``block["lights"][k]["from"]`` lists the
     indices (in ``document["lights"]``) each stands for.
     """
     check_choice("rig", rig, RIGS)
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim != 3 or pixels.shape[2] != 3:
-        raise ParameterError(f"pixels must have shape (H, W, 3); got {pixels.shape}")
-    if not np.isfinite(pixels).all() or float(np.min(pixels, initial=0.0)) < 0.0:
-        pixels = np.maximum(np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0), 0.0)  # as the loader does
-    scorer = _Scorer(pixels, params)
+    if scoring is not None and scoring.source is pixels and scoring.params == params:
+        scorer, pixels = scoring, scoring.pixels
+    else:
+        pixels = _clean(pixels)
+        scorer = Scorer(pixels, params)
     lights = [_Light(dict(record), (i,)) for i, record in enumerate(document.get("lights", []))]
     sh = np.asarray(document["ambient"]["sh"], dtype=np.float64)
     error_full = scorer.error(lights, sh)
@@ -690,13 +711,14 @@ def apply_effects(
     params: EffectsParams = EffectsParams(),
     *,
     rig: str = "adaptive",
+    scoring: Scorer | None = None,
 ) -> dict[str, Any]:
     """A new ``lights.json`` document with the ``effects`` block (and, for the adaptive rig,
     only the lights worth a renderer light; folded ones are in ``ambient.sh``). The input
     document is not modified. See :func:`decide_effects`."""
     from envlight.rig import round_sig
 
-    effects = decide_effects(document, pixels, params, rig=rig)
+    effects = decide_effects(document, pixels, params, rig=rig, scoring=scoring)
     out = dict(document)
     out["lights"] = [dict(record) for record in effects.lights]
     ambient = dict(document.get("ambient", {}))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,15 +162,18 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
     see :func:`_detect_photo` for what it adds.
     """
     prepare_detection().join()
-    from envlight.effects import apply_effects
+    from envlight.effects import apply_effects, prepare_scoring
     from envlight.sun import orient_lights
 
     if job.pseudo_hdr:  # thesis §4.4 order: an LDR input becomes its pseudo-HDR first
         from envlight.hdr import pseudo_hdr_panorama
 
         panorama = pseudo_hdr_panorama(panorama)
+    scoring = _meanwhile(prepare_scoring, panorama.pixels)  # the adaptive step's truth, beside detection
     image, result, document = _detect_photo(panorama, job, metadata)
-    return image, result, orient_lights(apply_effects(document, image, rig=job.rig))
+    # used if detection analysed those very pixels (not a yaw-rolled or cropped-canvas copy)
+    ready = scoring.result() if image is panorama.pixels else None
+    return image, result, orient_lights(apply_effects(document, image, rig=job.rig, scoring=ready))
 
 
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]:
@@ -275,7 +279,12 @@ def detect_file(path: str | Path, outdir: str | Path | None, job: DetectJob, *, 
     ``OUTDIR/<stem>`` (see :func:`output_folders`).
     """
     panorama, metadata = read_for_detect(path, job)
-    shown = _display_meanwhile(panorama.pixels, job) if outdir is not None and job.images else None
+    if outdir is not None and job.images:
+        from envlight.draw import display_image
+
+        shown = _meanwhile(display_image, panorama.pixels, linear=not job.params.thesis)
+    else:
+        shown = None
     image, result, document = detect_panorama(panorama, job, metadata)
     if outdir is None:
         return JobResult(str(path), document, ())
@@ -287,15 +296,14 @@ def detect_file(path: str | Path, outdir: str | Path | None, job: DetectJob, *, 
     return JobResult(str(path), document, tuple(str(p) for p in written))
 
 
-def _display_meanwhile(pixels: Any, job: DetectJob) -> Any:
-    """Start the overlay's tone-mapped display image of ``pixels`` in a thread (a Future): it
-    needs no detection result, and numpy/OpenCV release the GIL, so it runs beside detection."""
+def _meanwhile(function: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """Start ``function(*args, **kwargs)`` in a thread of its own and return its Future: for
+    work that needs no detection result and runs in numpy/OpenCV, which release the GIL, so
+    it proceeds beside detection (the overlay's display image, the adaptive step's truth)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from envlight.draw import display_image
-
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="envlight-display")
-    future = pool.submit(display_image, pixels, linear=not job.params.thesis)
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="envlight-meanwhile")
+    future = pool.submit(function, *args, **kwargs)
     pool.shutdown(wait=False)
     return future
 

@@ -24,6 +24,7 @@ from envlight.effects import (
     merge_direction,
     merge_into_sh,
     penumbra_ratio,
+    prepare_scoring,
     sh_directional_fraction,
 )
 from envlight.errors import ParameterError
@@ -262,6 +263,19 @@ def test_far_apart_lights_never_merge():
     b = dict(a, direction=[1.0, 0.0, 0.0], azimuth_deg=90.0)
     document = {"input": {"width": W, "height": H}, "lights": [a, b], "ambient": {"sh": sh_project(image).tolist()}, "params": {}}
     assert decide_effects(document, image, EffectsParams(max_step_increase=1.0, max_total_increase=1.0)).block["merges"] == []
+
+
+def test_scoring_prepared_ahead_is_used_only_for_its_own_pixels():
+    # jobs.detect_panorama prepares the truth beside detection; the result must not depend on
+    # it, and a truth prepared from other pixels (or other params) must be ignored.
+    image, document = _weak_lamp_scene()
+    fresh = decide_effects(document, image)
+    same = decide_effects(document, image, scoring=prepare_scoring(image))
+    assert same.block == fresh.block and same.lights == fresh.lights
+    other = prepare_scoring(np.roll(image, 40, axis=1) * np.float32(3.0))
+    assert decide_effects(document, image, scoring=other).block == fresh.block
+    strict = EffectsParams(max_step_increase=0.0, max_total_increase=0.0)
+    assert decide_effects(document, image, strict, scoring=prepare_scoring(image)).block == decide_effects(document, image, strict).block
 
 
 def test_apply_effects_does_not_modify_its_input():
