@@ -4,7 +4,8 @@ Inputs are made in a temp folder: a corpus EXR upscaled (INTER_CUBIC) to W = 2K/
 tone-scaled and encoded as sRGB JPEG (quality 92). For each size, face size W/4:
 
 * in-process: ``equirect_to_cube`` cold (map caches cleared) and warm vs
-  ``py360convert.e2c`` (cold; it has no cache), medians of ``--repeats`` runs;
+  ``py360convert.e2c`` cold and warm (py360convert 1.0.4 keeps its samplers in
+  ``functools.lru_cache``s, cleared for "cold"), medians of ``--repeats`` runs;
 * accuracy: mean relative error ``mean(|x - ref| / (|ref| + 1e-3))`` and
   ``mean|x - ref| / mean|ref|`` against an independent 4x4-supersampled reference
   (issue formulas, bilinear taps), on a random sample of texels on all six faces; also at
@@ -120,6 +121,24 @@ def clear_caches() -> None:
         fn.cache_clear()
 
 
+def clear_py360_caches() -> int:
+    """Clear py360convert's lru caches (module functions and classmethods of py360convert.utils);
+    returns how many were cleared."""
+    import inspect
+
+    from py360convert import utils
+
+    cleared = 0
+    candidates = list(vars(utils).values())
+    for cls in [c for c in candidates if inspect.isclass(c) and c.__module__ == utils.__name__]:
+        candidates += [getattr(a, "__func__", a) for a in vars(cls).values()]
+    for obj in candidates:
+        if hasattr(obj, "cache_clear"):
+            obj.cache_clear()
+            cleared += 1
+    return cleared
+
+
 def in_process(paths: dict[int, Path], repeats: int, samples: int) -> list[dict]:
     import py360convert
 
@@ -146,7 +165,12 @@ def in_process(paths: dict[int, Path], repeats: int, samples: int) -> list[dict]
                 row[f"{name}_err"] = errors(pick(list(cm.equirect_to_cube(pano, params).faces), f, j, i), ref)
             out = py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
             row["p360_err"] = errors(pick([out[PY360_KEYS[k]] for k in cm.FACES], f, j, i), ref)
-            calls["p360_cold"] = lambda size=size, pano=pano: py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
+            def p360_cold(size=size, pano=pano):
+                clear_py360_caches()
+                return py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
+
+            calls["p360_cold"] = p360_cold
+            calls["p360_warm"] = lambda size=size, pano=pano: py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
             if divisor == 4:  # interleaved, so load changes hit all alike
                 timings: dict[str, list[float]] = {k: [] for k in calls}
                 for _ in range(repeats):
@@ -223,17 +247,20 @@ def render(rows, whole, codecs, args) -> str:
         f"so they hold better than absolute times on a shared machine; medians of {args.repeats} runs).",
         "Input: corpus `courtyard.exr` upscaled (INTER_CUBIC) and encoded as sRGB JPEG q92.",
         "",
-        "In-process, face size W/4 (cold = map caches cleared; py360convert 1.0.4 `e2c`, bilinear, has no cache):",
+        "In-process, face size W/4 (cold = map caches cleared, envlight's and py360convert 1.0.4's own "
+        "`lru_cache`d samplers; py360convert `e2c`, bilinear):",
         "",
-        "| input | face | envlight area cold | area warm | bilinear cold | bilinear warm | py360convert | py360 ÷ area cold | py360 ÷ area warm | py360 ÷ bilinear warm |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| input | face | envlight area cold | area warm | bilinear cold | bilinear warm | py360convert cold | py360convert warm "
+        "| py360 cold ÷ area cold | py360 warm ÷ area warm | py360 cold ÷ bilinear cold | py360 warm ÷ bilinear warm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "area_cold" in r:
             lines.append(
                 f"| {r['width']}x{r['width'] // 2} | {r['size']} | {r['area_cold']:.3f} s | {r['area_warm']:.3f} s | "
-                f"{r['bilinear_cold']:.3f} s | {r['bilinear_warm']:.3f} s | {r['p360_cold']:.3f} s | "
-                f"{r['p360_cold'] / r['area_cold']:.1f}x | {r['p360_cold'] / r['area_warm']:.1f}x | {r['p360_cold'] / r['bilinear_warm']:.1f}x |"
+                f"{r['bilinear_cold']:.3f} s | {r['bilinear_warm']:.3f} s | {r['p360_cold']:.3f} s | {r['p360_warm']:.3f} s | "
+                f"{r['p360_cold'] / r['area_cold']:.1f}x | {r['p360_warm'] / r['area_warm']:.1f}x | "
+                f"{r['p360_cold'] / r['bilinear_cold']:.1f}x | {r['p360_warm'] / r['bilinear_warm']:.1f}x |"
             )
     lines += [
         "",
