@@ -52,6 +52,7 @@ from envlight.evaluate import (
 )
 from envlight.frame import (
     angular_distance_deg,
+    as_radiance,
     column_azimuths,
     cone_window,
     direction_to_azimuth_elevation,
@@ -309,22 +310,12 @@ def _rig(lights: list[_Light], sh: np.ndarray) -> dict[str, Any]:
     return {"ambient": {"sh": sh}, "lights": [light.record for light in lights]}
 
 
-def _clean(pixels: np.ndarray) -> np.ndarray:
-    """``pixels`` as float32 ``(H, W, 3)``, non-finite and negative values set to 0 as the loader does."""
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim != 3 or pixels.shape[2] != 3:
-        raise ParameterError(f"pixels must have shape (H, W, 3); got {pixels.shape}")
-    if not np.isfinite(pixels).all() or float(np.min(pixels, initial=0.0)) < 0.0:
-        pixels = np.maximum(np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
-    return pixels
-
-
 def prepare_scoring(pixels: np.ndarray, params: EffectsParams = EffectsParams()) -> Scorer:
     """The adaptive step's truth for ``pixels`` (the 400-normal brute-force irradiance at
     ``params.truth_width`` columns), to hand to :func:`decide_effects` as ``scoring`` when it
     can be computed ahead, e.g. beside detection (it needs no detection result). It is used
     only for this very array object and these ``params``."""
-    return Scorer(_clean(pixels), params, source=pixels)
+    return Scorer(as_radiance(pixels), params, source=pixels)
 
 
 class Scorer:
@@ -506,7 +497,7 @@ def decide_effects(
     if scoring is not None and scoring.source is pixels and scoring.params == params:
         scorer, pixels = scoring, scoring.pixels
     else:
-        pixels = _clean(pixels)
+        pixels = as_radiance(pixels)
         scorer = Scorer(pixels, params)
     lights = [_Light(dict(record), (i,)) for i, record in enumerate(document.get("lights", []))]
     sh = np.asarray(document["ambient"]["sh"], dtype=np.float64)

@@ -28,7 +28,21 @@ import math
 
 import numpy as np
 
+from envlight.errors import ParameterError
+
 FRAME = "envlight-v1"
+
+
+def as_radiance(pixels: np.ndarray, name: str = "pixels") -> np.ndarray:
+    """``pixels`` in the array convention: ``(H, W, 3) float32`` (else :class:`ParameterError`
+    naming ``name``), with non-finite and negative values set to 0 as the loader does (the
+    array is copied only if it holds any)."""
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] != 3:
+        raise ParameterError(f"{name} must have shape (H, W, 3); got {pixels.shape}")
+    if not np.isfinite(pixels).all() or float(np.min(pixels, initial=0.0)) < 0.0:
+        pixels = np.maximum(np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0), 0.0)
+    return pixels
 
 
 def pixel_to_azimuth_elevation(

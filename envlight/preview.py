@@ -27,7 +27,7 @@ from envlight.ambient import sh_basis, sh_irradiance
 from envlight.detect import LUMA_REC709
 from envlight.errors import ParameterError, check_range
 from envlight.evaluate import downsample_truth
-from envlight.frame import direction_grid, direction_to_pixel, row_solid_angles
+from envlight.frame import as_radiance, direction_grid, direction_to_pixel, row_solid_angles
 
 SPHERE_RADIUS = 1.0
 DIFFUSE_CENTRE = np.array([-1.25, 1.0, 0.0])
@@ -313,11 +313,7 @@ def render_preview(document: dict[str, Any], pixels: np.ndarray, params: Preview
     with a label on each half. ``pixels``: the ``(H, W, 3)`` linear panorama."""
     from envlight.draw import display_image
 
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim != 3 or pixels.shape[2] != 3:
-        raise ParameterError(f"panorama must have shape (H, W, 3); got {pixels.shape}")
-    if not np.isfinite(pixels).all() or float(np.min(pixels, initial=0.0)) < 0.0:
-        pixels = np.maximum(np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0), 0.0)  # as the loader does
+    pixels = as_radiance(pixels, "panorama")
     hits = cast(params)
     rig = render_rig(document, pixels, params, hits=hits)
     reference = render_reference(pixels, params, hits=hits)
