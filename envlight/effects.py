@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from envlight.ambient import SH_BAND_FACTORS, sh_basis, sh_irradiance
-from envlight.detect import LUMA_REC709
+from envlight.detect import LUMA_REC709, NOT_COMPUTED
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.evaluate import (
     TRUTH_WIDTH,
@@ -363,7 +363,7 @@ def _merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any
     irradiance / summed solid angle (CCT recomputed; ``cct=False`` leaves it null, for a
     candidate that is only scored), brightest peak, the brighter light's eq 4.9 intensity,
     solid-angle-weighted clipped fraction."""
-    from envlight.cct import CCTResult, correlated_colour_temperature
+    from envlight.cct import correlated_colour_temperature
     from envlight.rig import round_sig
 
     da, db = np.asarray(a["direction"], dtype=np.float64), np.asarray(b["direction"], dtype=np.float64)
@@ -383,7 +383,7 @@ def _merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any
     peak = peak_a if peak_a @ LUMA_REC709 >= peak_b @ LUMA_REC709 else peak_b
     brighter = a if wa >= wb else b
     method = str(document.get("params", {}).get("cct_method", "ohno2013"))
-    cct = correlated_colour_temperature(colour, method=method) if cct else CCTResult(None, None, "not computed")
+    cct = correlated_colour_temperature(colour, method=method) if cct else NOT_COMPUTED
     sa, sb = float(a.get("solid_angle_sr", 0.0)), float(b.get("solid_angle_sr", 0.0))
     clipped = (sa * float(a.get("clipped_fraction", 0.0)) + sb * float(b.get("clipped_fraction", 0.0))) / area if area > 0 else 0.0
 
@@ -413,6 +413,14 @@ def _merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any
                 record[key] = sun[key]
             record.update({key: value for key, value in sun.items() if key not in record})
     return record
+
+
+def _merged_rig(lights: list[_Light], i: int, j: int, document: dict[str, Any], *, cct: bool = True) -> tuple[_Light, list[_Light]]:
+    """Lights ``i`` and ``j`` merged (:func:`_merged_record`), and the rig with the merged
+    light in their place (last)."""
+    a, b = lights[i], lights[j]
+    merged = _Light(_merged_record(a.record, b.record, document, cct=cct), tuple(sorted(a.sources + b.sources)))
+    return merged, [light for k, light in enumerate(lights) if k not in (i, j)] + [merged]
 
 
 def _shadow_mode(radius: float, share: float, params: EffectsParams) -> tuple[str, str]:
@@ -573,10 +581,9 @@ def decide_effects(
                 separation = float(angular_distance_deg(a.direction, b.direction))
                 if separation >= params.merge_factor * (a.radius + b.radius) or "sun" in (a.record.get("kind"), b.record.get("kind")):
                     continue  # the sun keeps its solar-position direction and its own energy
-                merged = _Light(_merged_record(a.record, b.record, document, cct=False), tuple(sorted(a.sources + b.sources)))
-                rest = [light for k, light in enumerate(lights) if k not in (i, j)] + [merged]
+                merged, rest = _merged_rig(lights, i, j, document, cct=False)  # scored only: no CCT
                 new_sh = merge_into_sh(sh, [a, b], merged)
-                options.append((scorer.error(rest, new_sh) - error, "merge", (i, j, separation, merged, rest, new_sh)))
+                options.append((scorer.error(rest, new_sh) - error, "merge", (i, j, separation, new_sh)))
             if not options:
                 break
             # near-duplicates merge before any light is folded (cheapest merge first)
@@ -599,10 +606,9 @@ def decide_effects(
                 folded.append(entry)
                 lights, sh = rest, new_sh
             else:
-                i, j, separation, merged, rest, new_sh = payload
+                i, j, separation, new_sh = payload
                 a, b = lights[i], lights[j]
-                merged = dataclasses.replace(merged, record=_merged_record(a.record, b.record, document))  # with its CCT
-                rest = rest[:-1] + [merged]
+                merged, rest = _merged_rig(lights, i, j, document)
                 entry = {
                     "from": [list(a.sources), list(b.sources)], "into": list(merged.sources),
                     "separation_deg": _round(separation), "radii_deg": [_round(a.radius), _round(b.radius)],
