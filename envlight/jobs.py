@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,18 +140,17 @@ def _prepare_detection() -> None:
 
 
 @functools.cache
-def prepare_detection() -> threading.Thread:
-    """Start :func:`_prepare_detection` in a thread, once per process, and return it.
+def prepare_detection() -> Any:
+    """Start :func:`_prepare_detection` in a thread (:func:`_meanwhile`), once per process,
+    and return its Future.
 
     :func:`read_for_detect` starts it just before decoding (after the metadata, whose
     Python work would otherwise share the GIL with it): the decode releases the GIL, so the
     imports and the table (≈ 0.08 s) are done meanwhile on the other core;
-    :func:`detect_panorama` joins it first. Safe because envlight's module-level imports
+    :func:`detect_panorama` waits for it first. Safe because envlight's module-level imports
     form no cycle (concurrent imports of a cycle could deadlock).
     """
-    thread = threading.Thread(target=_prepare_detection, name="envlight-prepare", daemon=True)
-    thread.start()
-    return thread
+    return _meanwhile(_prepare_detection)
 
 
 def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None) -> tuple[Any, Any, dict[str, Any]]:
@@ -161,7 +159,7 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
     ``metadata``: the file's :class:`envlight.metadata.PhotoMetadata` (None: nothing known);
     see :func:`_detect_photo` for what it adds.
     """
-    prepare_detection().join()
+    prepare_detection().result()
     from envlight.effects import apply_effects, prepare_scoring
     from envlight.sun import orient_lights
 
@@ -169,11 +167,11 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
         from envlight.hdr import pseudo_hdr_panorama
 
         panorama = pseudo_hdr_panorama(panorama)
-    scoring = _meanwhile(prepare_scoring, panorama.pixels)  # the adaptive step's truth, beside detection
+    # the adaptive step's truth, beside detection; used if detection analysed these very
+    # pixels, not a yaw-rolled or cropped-canvas copy (decide_effects checks)
+    scoring = _meanwhile(prepare_scoring, panorama.pixels)
     image, result, document = _detect_photo(panorama, job, metadata)
-    # used if detection analysed those very pixels (not a yaw-rolled or cropped-canvas copy)
-    ready = scoring.result() if image is panorama.pixels else None
-    return image, result, orient_lights(apply_effects(document, image, rig=job.rig, scoring=ready))
+    return image, result, orient_lights(apply_effects(document, image, rig=job.rig, scoring=scoring.result()))
 
 
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]:
@@ -299,7 +297,8 @@ def detect_file(path: str | Path, outdir: str | Path | None, job: DetectJob, *, 
 def _meanwhile(function: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """Start ``function(*args, **kwargs)`` in a thread of its own and return its Future: for
     work that needs no detection result and runs in numpy/OpenCV, which release the GIL, so
-    it proceeds beside detection (the overlay's display image, the adaptive step's truth)."""
+    it proceeds beside detection (detection's imports, the overlay's display image, the
+    adaptive step's truth)."""
     from concurrent.futures import ThreadPoolExecutor
 
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="envlight-meanwhile")

@@ -236,10 +236,10 @@ def test_cli_runs_numpy_with_one_blas_thread_unless_told(preset, expected):
 def test_detection_preparation_runs_once_and_builds_the_cct_table():
     from envlight import cct, jobs
 
-    thread = jobs.prepare_detection()
-    assert jobs.prepare_detection() is thread
-    thread.join(timeout=60)
-    assert not thread.is_alive()
+    started = jobs.prepare_detection()
+    assert jobs.prepare_detection() is started
+    started.result(timeout=60)
+    assert started.done()
     cct.planckian_table.cache_clear()
     jobs._prepare_detection()
     assert cct.planckian_table.cache_info().currsize == 1
