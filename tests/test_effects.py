@@ -274,8 +274,8 @@ def test_scoring_prepared_ahead_is_used_only_for_its_own_pixels():
     assert same.block == fresh.block and same.lights == fresh.lights
     other = prepare_scoring(np.roll(image, 40, axis=1) * np.float32(3.0))
     assert decide_effects(document, image, scoring=other).block == fresh.block
-    strict = EffectsParams(max_step_increase=0.0, max_total_increase=0.0)
-    assert decide_effects(document, image, strict, scoring=prepare_scoring(image)).block == decide_effects(document, image, strict).block
+    coarse = EffectsParams(truth_width=32)  # another truth grid: the default-params truth must not be used
+    assert decide_effects(document, image, coarse, scoring=prepare_scoring(image)).block == decide_effects(document, image, coarse).block
 
 
 def test_apply_effects_does_not_modify_its_input():

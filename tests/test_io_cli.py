@@ -238,8 +238,7 @@ def test_detection_preparation_runs_once_and_builds_the_cct_table():
 
     started = jobs.prepare_detection()
     assert jobs.prepare_detection() is started
-    started.result(timeout=60)
-    assert started.done()
+    assert started.result(timeout=60) is None  # finished, and raised nothing
     cct.planckian_table.cache_clear()
     jobs._prepare_detection()
     assert cct.planckian_table.cache_info().currsize == 1
