@@ -178,13 +178,62 @@ def against_spa(pvlib_dir: str, count: int = 2000) -> None:
               f"azimuth (× cos elevation) max {max(da):.4f}° mean {np.mean(da):.4f}°")
 
 
+def brackets(out: Path, rig: str = "adaptive") -> None:
+    """The sunny scenes as tagged −8…+2 EV brackets (issue 4's judged set-up, both base
+    exposures), merged by the real ``envlight hdr`` command (``--exposure-times``), detected
+    on the merged EXR with and without the metadata it carries."""
+    import subprocess
+
+    from envlight import hdr as hdr_stage
+
+    normals = fibonacci_normals(512)
+    out.mkdir(parents=True, exist_ok=True)
+    evs = [-8, -6, -4, -2, 0, 2]
+    print("| scene | base | clipped px | diffuse error, merge without metadata | with metadata | sun irradiance source |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    errors: dict[str, list[float]] = {"without": [], "with": []}
+    for name, half in SCENES.items():
+        hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
+        truth = brute_force_irradiance(downsample_truth(hdr), normals)
+        true_sun = detect(hdr).lights[0]
+        when = time_for_elevation(true_sun.elevation_deg, half)
+        position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
+        heading = (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
+        for base, scale in (("mid-grey", hdr_stage.mid_grey_scale(hdr)), ("unit", 1.0)):
+            frames, times = hdr_stage.simulate_bracket(hdr, evs, scale=scale)
+            paths = []
+            for ev, frame in zip(evs, frames):
+                paths.append(out / f"{name}_{base}_{ev:+d}.jpg")
+                write_tagged_jpeg(paths[-1], frame, when, heading)
+            merged = out / f"{name}_{base}_merged.exr"
+            subprocess.run([sys.executable, "-m", "envlight", "hdr", *map(str, paths), "-o", str(merged), "--no-mask",
+                            "--exposure-times", ",".join(f"{t:.9g}" for t in times)], check=True, stderr=subprocess.DEVNULL)
+            clipped = int(np.count_nonzero(io.read_panorama(merged).clipped))
+            with_meta = detect_file(merged, None, DetectJob(rig=rig)).document
+            without = detect_file(merged, None, DetectJob(rig=rig, read_metadata=False)).document
+            e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)
+            e_without = relative_rmse(rig_irradiance(without, normals), truth)
+            errors["with"].append(e_with)
+            errors["without"].append(e_without)
+            suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
+            source = suns[0].get("irradiance_source", "measured") if suns else "no sun found"
+            print(f"| {name} | {base} | {clipped} | {e_without:.4f} | {e_with:.4f} | {source} |", flush=True)
+    print(f"| **mean** | | | **{np.mean(errors['without']):.4f}** | **{np.mean(errors['with']):.4f}** | |")
+    print(f"| **cases ≤ 0.08** | | | {sum(e <= 0.08 for e in errors['without'])} of {len(errors['without'])} | "
+          f"{sum(e <= 0.08 for e in errors['with'])} of {len(errors['with'])} | |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default="/tmp/envlight-sun-accuracy", help="where the tagged JPEGs are written")
     parser.add_argument("--pvlib", help="a folder containing pvlib/spa.py (e.g. an unpacked pvlib wheel)")
     parser.add_argument("--rig", default="adaptive", choices=["adaptive", "full"], help="envlight detect --rig")
+    parser.add_argument("--brackets", action="store_true", help="only the tagged −8…+2 EV brackets merged by envlight hdr")
     args = parser.parse_args()
     print(f"rig: {args.rig}")
+    if args.brackets:
+        brackets(Path(args.out), args.rig)
+        return
     scenes(Path(args.out), args.rig)
     if args.pvlib:
         against_spa(args.pvlib)

@@ -697,16 +697,17 @@ def analysis_image(
     Area averaging preserves each region's integral ``Σ L Ω`` (irradiance) and the mean,
     so detection at 2048 columns loses direction precision (0.18°/px) but not energy.
     Returns ``(image, clipped)``: ``clipped`` is the per-pixel fraction of source pixels at
-    ``clip_level`` (None for HDR). ``width=None`` or ≥ the input width keeps full size;
-    a ``clipped`` map given with such an image is passed through.
+    ``clip_level``, or the given ``clipped`` map (at the input's size, e.g. a merged
+    bracket's pixels clipped in every frame) area-downsampled alike; None for an HDR without
+    one. ``width=None`` or ≥ the input width keeps full size; a ``clipped`` map given with
+    such an image is passed through.
     """
     import cv2
 
     h, w = pixels.shape[:2]
     if clipped is not None and (width is None or width >= w):
         return pixels, clipped  # already reduced by the loader (io.read_panorama max_width)
-    clipped = None
-    if clip_level is not None:
+    if clipped is None and clip_level is not None:
         brightest = np.maximum(np.maximum(pixels[..., 0], pixels[..., 1]), pixels[..., 2])  # 14x faster than max(axis=2)
         clipped = (brightest >= np.float32(clip_level) * np.float32(0.999)).astype(np.float32)
     if width is None or width >= w:

@@ -201,6 +201,8 @@ class HDRResult:
 
     def attributes(self) -> dict[str, str]:
         """String attributes for the EXR header (units, method, times, clipped value)."""
+        from envlight.io import CLIPPED_VALUE_ATTRIBUTE
+
         times = ",".join(f"{t:.7g}" for t in self.exposure_times)
         return {
             "envlight:stage": "hdr",
@@ -209,7 +211,7 @@ class HDRResult:
             "envlight:merge_method": self.method,
             "envlight:response": self.response_kind,
             "envlight:exposure_times_s": times,
-            "envlight:clipped_value": ",".join(f"{v:.7g}" for v in self.clipped_value),
+            CLIPPED_VALUE_ATTRIBUTE: ",".join(f"{v:.7g}" for v in self.clipped_value),
             "envlight:clipped_fraction": f"{self.clipped_fraction:.6g}",
         }
 

@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import io as _io
 import json
+import math
 import os
 import sys
 import tempfile
@@ -62,7 +63,11 @@ class Panorama:
     source_size: tuple[int, int] | None = None
     #: For an LDR image area-downsampled by the loader (``max_width``): the fraction of
     #: each pixel's source pixels that were clipped (any channel at the top code), (H, W).
+    #: For a merged bracket (an EXR from ``envlight hdr``): 1 where the pixel was clipped
+    #: in every frame (:func:`_with_merge_clipping`), its radiance only a lower bound.
     clipped: np.ndarray | None = None
+    #: A merged bracket's value of pixels clipped in every frame (largest channel), else None.
+    clipped_value: float | None = None
 
     @property
     def height(self) -> int:
@@ -95,6 +100,8 @@ class Panorama:
         }
         if self.reduce > 1:
             record["decode_reduce"] = self.reduce
+        if self.clipped_value is not None:  # a merged bracket: its saturation (io._with_merge_clipping)
+            record["clipped_value"] = float(f"{self.clipped_value:.7g}")
         return record
 
 
@@ -353,14 +360,20 @@ def read_panorama(
     # an image that will be downsampled keeps OpenCV's BGR order until it is small
     exr = path.suffix.lower() == ".exr"
     bgr = not exr and max_width is not None and -(-width // reduce) > max_width
-    raw = _read_exr(path) if exr else _read_with_cv2(path, reduce=reduce, bgr=bgr)
+    header: dict[str, Any] = {}
+    if exr:
+        raw, header = _read_exr(path)
+    else:
+        raw = _read_with_cv2(path, reduce=reduce, bgr=bgr)
     expected = (-(-height // reduce), -(-width // reduce))  # libjpeg rounds scaled sizes up
     if raw.shape[:2] != expected:
         raise InputError(f"{path}: decoded size {raw.shape[1]}x{raw.shape[0]} differs from header {width}x{height}")
     if max_width is not None and raw.shape[1] > max_width:
-        panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=max_width, bgr=bgr)
+        panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=max_width, bgr=bgr, header=header)
         return dataclasses.replace(panorama, reduce=reduce, source_size=(width, height))
     panorama = _to_panorama(raw, str(path), linearise=linearise)
+    if exr:
+        panorama = _with_merge_clipping(panorama, header)
     if reduce > 1:
         panorama = dataclasses.replace(panorama, reduce=reduce, source_size=(width, height))
     return panorama
@@ -372,7 +385,8 @@ def read_panorama(
 STRIP_ROWS = 64
 
 
-def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: int, bgr: bool = False) -> Panorama:
+def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: int, bgr: bool = False,
+                       header: dict[str, Any] | None = None) -> Panorama:
     """Decode codes to linear light and area-downsample to ``width`` columns.
 
     For 8-bit input whose size is an integer multiple of the target, strip by strip, the
@@ -390,9 +404,10 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     if raw.dtype not in (np.uint8, np.uint16):
         if bgr:
             raw = np.ascontiguousarray(raw[:, :, ::-1])
-        full = _to_panorama(raw, path, linearise=linearise)
+        full = _with_merge_clipping(_to_panorama(raw, path, linearise=linearise), header or {})
         small = cv2.resize(full.pixels, target, interpolation=cv2.INTER_AREA)
-        return dataclasses.replace(full, pixels=np.ascontiguousarray(small.reshape(target[1], target[0], 3)))
+        clipped = None if full.clipped is None else cv2.resize(full.clipped, target, interpolation=cv2.INTER_AREA)
+        return dataclasses.replace(full, pixels=np.ascontiguousarray(small.reshape(target[1], target[0], 3)), clipped=clipped)
     from envlight.transfer import srgb_decode_table
 
     top = np.iinfo(raw.dtype).max
@@ -439,12 +454,15 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     )
 
 
-def _read_exr(path: Path) -> np.ndarray:
+def _read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
+    """An EXR's colour as ``(H, W, 3) float32`` and its header (``"envlight:half"`` is
+    added: True when the colour channels are stored as half floats)."""
     import OpenEXR
 
     try:
         with _native_stderr() as complaints:
-            channels = OpenEXR.File(str(path), separate_channels=True).channels()
+            exr = OpenEXR.File(str(path), separate_channels=True)
+            channels, header = exr.channels(), dict(exr.header())
     except Exception as exc:
         detail = (complaints[0] if complaints else _short(exc)).replace(f"{path}: ", "").replace(str(path), "the file")
         raise InputError(f"{path}: not a readable EXR image, corrupt or truncated ({detail[:100]})") from None
@@ -460,7 +478,8 @@ def _read_exr(path: Path) -> np.ndarray:
     if len(shapes) != 1 or len(next(iter(shapes))) != 2:
         listed = ", ".join("x".join(map(str, shape[::-1])) for shape in sorted(shapes))
         raise ImageShapeError(f"{path}: EXR colour channels differ in size ({listed}); subsampled channels are not supported")
-    return np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1)
+    header["envlight:half"] = all(np.asarray(p).dtype == np.float16 for p in planes)
+    return np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1), header
 
 
 def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndarray:
@@ -575,6 +594,38 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
         nonfinite_pixels=nonfinite,
         negative_pixels=negative,
     )
+
+
+#: EXR header attribute written by ``envlight hdr`` (:meth:`envlight.hdr.HDRResult.attributes`):
+#: the value, per channel, given to pixels clipped in every frame of a merged bracket.
+CLIPPED_VALUE_ATTRIBUTE = "envlight:clipped_value"
+
+
+def _with_merge_clipping(panorama: Panorama, header: dict[str, Any]) -> Panorama:
+    """A merged bracket's saturation, read back from its EXR header.
+
+    ``envlight hdr`` gives a pixel clipped in every frame the value ``clipped_value`` (per
+    channel; every merged value is at most it) and records it in the header; such a pixel's
+    radiance is only a lower bound. Marks ``Panorama.clipped`` (1 where some channel is at
+    ≥ 0.999 × its clipped value, or at the half-float maximum it was clamped to) and
+    ``Panorama.clipped_value`` (the largest channel's value). Other EXRs, and pseudo-HDR
+    merges (whose clipped pixels are not at one value), are returned as they are.
+    """
+    text = header.get(CLIPPED_VALUE_ATTRIBUTE)
+    if text is None or str(header.get("envlight:hdr_mode", "bracket")) != "bracket":
+        return panorama
+    try:
+        values = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        return panorama
+    if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
+        return panorama
+    if header.get("envlight:half"):
+        values = [min(v, HALF_MAX) for v in values]
+    levels = np.float32(0.999) * np.asarray(values, dtype=np.float32)
+    pixels = panorama.pixels
+    at = (pixels[..., 0] >= levels[0]) | (pixels[..., 1] >= levels[1]) | (pixels[..., 2] >= levels[2])
+    return dataclasses.replace(panorama, clipped=at.astype(np.float32), clipped_value=max(values))
 
 
 def read_ldr_frame(
@@ -895,10 +946,13 @@ def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
     Uses Pillow's container parsing (JPEG APP1, PNG iTXt, TIFF tag 700) for the XMP bytes;
     if Pillow finds none in a JPEG, the first 256 KiB are scanned for an ``<x:xmpmeta``
     packet. Never raises for bad metadata: what cannot be read is listed in ``problems``.
-    HDR inputs (EXR/HDR) carry neither and give an empty record.
+    An EXR gives what ``envlight hdr`` copied into its header from the bracket's photos
+    (:func:`photo_metadata_attributes`), other HDR inputs an empty record.
     """
     path = Path(path)
     _check_input_path(path)
+    if path.suffix.lower() == ".exr":
+        return _exr_photo_metadata(path)
     if path.suffix.lower() not in LDR_SUFFIXES:
         return RawPhotoMetadata(None, {}, {})
     problems: list[str] = []
@@ -932,6 +986,73 @@ def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
         problems.append(f"XMP packet of {len(xmp)} bytes ignored (over {MAX_XMP_BYTES})")
         xmp = None
     return RawPhotoMetadata(xmp, exif, gps, tuple(problems))
+
+
+#: EXR header attributes that carry a photo's metadata through ``envlight hdr`` into the
+#: merged EXR: the XMP packet (text) and the EXIF / GPS fields envlight reads (JSON).
+METADATA_ATTRIBUTES = {"xmp": "envlight:xmp", "exif": "envlight:exif", "gps": "envlight:gps"}
+
+
+def _json_tags(tags: dict[str, Any]) -> str:
+    def plain(value: Any) -> Any:
+        if isinstance(value, bytes):
+            return {"bytes": value.hex()}
+        if isinstance(value, tuple):
+            return [plain(v) for v in value]
+        return value
+
+    return json.dumps({name: plain(value) for name, value in tags.items()}, sort_keys=True)
+
+
+def _tags_from_json(text: str) -> dict[str, Any]:
+    def restore(value: Any) -> Any:
+        if isinstance(value, dict) and set(value) == {"bytes"}:
+            return bytes.fromhex(str(value["bytes"]))
+        if isinstance(value, list):
+            return tuple(restore(v) for v in value)
+        return value
+
+    tags = json.loads(text)
+    if not isinstance(tags, dict):
+        raise ValueError("not a JSON object")
+    return {str(name): restore(value) for name, value in tags.items()}
+
+
+def photo_metadata_attributes(raw: RawPhotoMetadata) -> dict[str, str]:
+    """EXR string attributes holding ``raw`` (:data:`METADATA_ATTRIBUTES`), for an EXR made
+    from photos (a merged bracket) to keep their place, time and GPano heading; read back by
+    :func:`read_photo_metadata`. Empty parts are left out."""
+    out: dict[str, str] = {}
+    if raw.xmp is not None:
+        out[METADATA_ATTRIBUTES["xmp"]] = raw.xmp.decode("utf-8", "replace")
+    for part, tags in (("exif", raw.exif), ("gps", raw.gps)):
+        if tags:
+            out[METADATA_ATTRIBUTES[part]] = _json_tags(tags)
+    return out
+
+
+def _exr_photo_metadata(path: Path) -> RawPhotoMetadata:
+    """The photo metadata an EXR carries in :data:`METADATA_ATTRIBUTES` (none: empty)."""
+    try:
+        header = read_exr_attributes(path)
+    except InputError as exc:
+        return RawPhotoMetadata(None, {}, {}, (str(exc),))
+    problems: list[str] = []
+    xmp = header.get(METADATA_ATTRIBUTES["xmp"])
+    packet = str(xmp).encode("utf-8") if xmp is not None else None
+    if packet is not None and len(packet) > MAX_XMP_BYTES:
+        problems.append(f"XMP packet of {len(packet)} bytes ignored (over {MAX_XMP_BYTES})")
+        packet = None
+    parts: dict[str, dict[str, Any]] = {"exif": {}, "gps": {}}
+    for part in parts:
+        text = header.get(METADATA_ATTRIBUTES[part])
+        if text is None:
+            continue
+        try:
+            parts[part] = _tags_from_json(str(text))
+        except ValueError as exc:  # json.JSONDecodeError is a ValueError
+            problems.append(f"EXR attribute {METADATA_ATTRIBUTES[part]} unreadable ({_short(exc)})")
+    return RawPhotoMetadata(packet, parts["exif"], parts["gps"], tuple(problems))
 
 
 # --------------------------------------------------------------------------- batches

@@ -209,12 +209,14 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     reference = panorama  # what pixel coordinates in the document refer to
     if metadata.crop is not None:
         planes = panorama.pixels
-        if clip_level is not None:
-            at_clip = np.max(planes, axis=2, keepdims=True) >= np.float32(clip_level) * np.float32(0.999)
-            planes = np.concatenate([planes, at_clip.astype(np.float32)], axis=2)
+        at_clip = panorama.clipped  # a merged bracket's (full size: a crop is read unreduced)
+        if at_clip is None and clip_level is not None:
+            at_clip = (np.max(planes, axis=2) >= np.float32(clip_level) * np.float32(0.999)).astype(np.float32)
+        if at_clip is not None:
+            planes = np.concatenate([planes, at_clip[:, :, None]], axis=2)
         canvas, valid = place_in_canvas(planes, metadata.crop, max_width=job.analysis_width)
         image = np.ascontiguousarray(canvas[:, :, :3])
-        clipped = np.ascontiguousarray(canvas[:, :, 3]) if clip_level is not None else None
+        clipped = np.ascontiguousarray(canvas[:, :, 3]) if at_clip is not None else None
         full = np.broadcast_to(np.zeros((1, 1, 3), np.float32), (metadata.crop.full_height, metadata.crop.full_width, 3))
         changes: dict[str, Any] = {"pixels": full}
         if hasattr(panorama, "source_size"):
@@ -238,11 +240,23 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     if reference is not panorama:
         document["input"] = panorama.input_record()
     sun = apply_sun(result.lights, result.labels, image, metadata, job.sun or SunParams(), valid=valid,
-                    clip_level=clip_level if panorama.linearised else None, cct_method=job.params.cct_method)
+                    clip_level=saturation_level(panorama), cct_method=job.params.cct_method,
+                    merged=panorama.clip_level is None and panorama.clipped_value is not None)
     width = int(getattr(reference, "source_width", reference.width))
     height = int(getattr(reference, "source_height", reference.height))
     document = annotate_document(document, sun, metadata, width=width, height=height, extra=extra)
     return image, dataclasses.replace(result, lights=sun.lights), document
+
+
+def saturation_level(panorama: io.Panorama) -> float | None:
+    """The value at which ``panorama``'s linear pixels saturate, for the sun step's
+    clipped-sun energy (docs/sun.md): an LDR photo's clip level, a merged bracket's value of
+    pixels clipped in every frame (docs/hdr.md), None for other HDRs and ``--thesis`` runs
+    (encoded values). Detection itself treats a merged bracket as HDR (its growth, no LDR
+    clip prior)."""
+    if not panorama.linearised:
+        return None
+    return panorama.clip_level if panorama.clip_level is not None else panorama.clipped_value
 
 
 def decode_reduction(path: str | Path, job: DetectJob) -> int:

@@ -331,7 +331,11 @@ class SunParams:
         a heading; its elevation only, without), "detected" — keep the region's centroid.
     linke_turbidity: TL of the Ineichen–Perez clear sky (2 very clear, 3 typical, 5+ hazy).
     min_clipped_fraction: the sky-model energy replaces the measured one only when at least
-        this share of the sun region is clipped (LDR), and only if it is larger.
+        this share of the sun region is clipped (LDR), and only if it is larger. In a merged
+        bracket (``apply_sun(merged=True)``) any pixel clipped in every frame counts: the
+        region is grown far beyond the clipped core there (HDR growth), so its clipped share
+        is small (1–17 % for the corpus suns at −8 EV) while the core, 21–53 % of the
+        measured energy, is only a lower bound.
     estimate: "geometric-mean" (default) — ``sqrt(E_clipped · E_clear)``, the log-space
         midpoint of the two bounds; "clear-sky" — the clear-sky value itself.
     """
@@ -426,6 +430,7 @@ def apply_sun(
     clip_level: float | None = None,
     valid: np.ndarray | None = None,
     cct_method: str = "ohno2013",
+    merged: bool = False,
 ) -> SunResult:
     """Find the sun among detected ``lights`` (:class:`envlight.detect.Light`) from the
     photo's place, time and heading (:class:`envlight.metadata.PhotoMetadata`).
@@ -451,6 +456,8 @@ def apply_sun(
        (``irradiance_source: "sky-model"``).
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
+    ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``
+    a merged bracket's value of pixels clipped in every frame); None: nothing is clipped.
     """
     from dataclasses import replace
 
@@ -525,7 +532,8 @@ def apply_sun(
         changes.update(direction=tuple(float(c) for c in direction), azimuth_deg=float(np.degrees(a)), elevation_deg=float(np.degrees(e)))
     record["direction_source"] = "predicted" if params.direction == "predicted" else "detected"
     record["irradiance_source"] = str(getattr(sun, "irradiance_source", "measured"))  # "clip-prior" from detect
-    if clip_level is not None and sun.clipped_fraction >= params.min_clipped_fraction:
+    lower_bound = sun.clipped_fraction > 0.0 if merged else sun.clipped_fraction >= params.min_clipped_fraction
+    if clip_level is not None and lower_bound:
         _, dni, dhi = ineichen_perez(position.zenith_deg, altitude_m=metadata.altitude_m or 0.0, linke_turbidity=params.linke_turbidity)
         sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
         sky_y = float(np.dot(sky, LUMA_REC709))

@@ -229,6 +229,12 @@ def test_analysis_image_preserves_energy():
     assert small.shape == (64, 128, 3) and clipped is None
     flux = lambda im: np.sum(im * row_solid_angles(*im.shape[:2])[:, None, None], axis=(0, 1))  # noqa: E731
     np.testing.assert_allclose(flux(small), flux(image), rtol=2e-3)
+    # a saturation map given at full size (a merged bracket's, without a clip level) is
+    # area-downsampled with the image: the clipped fraction of each analysis pixel
+    mask = np.zeros((256, 512), np.float32)
+    mask[10:14, 20:22] = 1.0
+    small, clipped = detect.analysis_image(image, 128, clipped=mask)
+    assert clipped.shape == (64, 128) and clipped[2:4, 5].tolist() == [0.25, 0.25] and clipped.sum() == mask.sum() / 16
 
 
 @pytest.mark.parametrize("azimuth, elevation", [(0.0, 30.0), (179.0, 5.0), (40.0, 80.0)])  # plain, on the seam, near the zenith

@@ -467,3 +467,93 @@ def test_corpus_lights_and_rig_on_the_merge(corpus, name):
     normals = fibonacci_normals(400)
     error = relative_rmse(rig_irradiance(document, normals), brute_force_irradiance(downsample_truth(truth), normals))
     assert error <= 0.08, (name, error)
+
+
+# --------------------------------------------------------------------------- the merge read back
+
+
+def _write_merge(path, pixels, clipped_value, *, mode="bracket", dtype="float", extra=None):
+    attributes = {io.CLIPPED_VALUE_ATTRIBUTE: ",".join(f"{v:.7g}" for v in clipped_value), "envlight:hdr_mode": mode}
+    io.write_exr(path, pixels, dtype=dtype, attributes=attributes | (extra or {}))
+    return path
+
+
+def test_merged_exr_reads_back_its_clipped_pixels(tmp_path):
+    pixels = np.full((8, 16, 3), 0.5, np.float32)
+    value = (40.0, 50.0, 60.0)
+    pixels[2, 3] = value  # clipped in every frame (all channels)
+    pixels[4, 5] = (1.0, 50.0, 1.0)  # green alone at its clipped value
+    pixels[6, 7] = (39.97, 49.97, 59.97)  # 0.07 % below (the test is >= 0.999 x value): clipped too
+    pixels[1, 1] = (39.0, 48.0, 58.0)  # 2.5 % below: not clipped
+    panorama = io.read_panorama(_write_merge(tmp_path / "m.exr", pixels, value))
+    expected = np.zeros((8, 16), np.float32)
+    expected[2, 3] = expected[4, 5] = expected[6, 7] = 1.0
+    np.testing.assert_array_equal(panorama.clipped, expected)
+    assert panorama.clipped_value == 60.0 and panorama.clip_level is None  # still HDR for detection
+    assert panorama.input_record()["clipped_value"] == 60.0
+    # max_width: the mask is area-downsampled with the pixels (fractions)
+    small = io.read_panorama(tmp_path / "m.exr", max_width=8)
+    assert small.clipped.shape == (4, 8) and small.clipped.sum() == pytest.approx(expected.sum() / 4)
+
+
+def test_merged_exr_saturation_edge_cases(tmp_path):
+    pixels = np.full((8, 16, 3), 0.5, np.float32)
+    pixels[2, 3] = 1e6
+    # half output clamps to 65504: the clamped value still marks the pixel
+    half = io.read_panorama(_write_merge(tmp_path / "h.exr", pixels, (1e6,) * 3, dtype="half"))
+    assert half.clipped[2, 3] == 1.0 and half.clipped.sum() == 1.0 and half.clipped_value == 65504.0
+    # a pseudo-HDR's clipped pixels are not at one value: no mask
+    assert io.read_panorama(_write_merge(tmp_path / "p.exr", pixels, (1e6,) * 3, mode="pseudo")).clipped is None
+    # malformed, non-finite, non-positive or missing values: an ordinary HDR
+    for i, text in enumerate(("abc", "1,2", "nan,1,1", "0,1,1", "-5,1,1")):
+        path = tmp_path / f"bad{i}.exr"
+        io.write_exr(path, pixels, attributes={io.CLIPPED_VALUE_ATTRIBUTE: text, "envlight:hdr_mode": "bracket"})
+        read = io.read_panorama(path)
+        assert read.clipped is None and read.clipped_value is None, text
+    io.write_exr(tmp_path / "plain.exr", pixels)
+    assert io.read_panorama(tmp_path / "plain.exr").clipped is None
+
+
+def test_photo_metadata_round_trips_through_exr_attributes(tmp_path):
+    raw = io.RawPhotoMetadata(
+        xmp=b'<x:xmpmeta xmlns:x="adobe:ns:meta/">\xc3\xa9</x:xmpmeta>',
+        exif={"DateTimeOriginal": "2024:06:21 08:00:00", "OffsetTimeOriginal": "+02:00"},
+        gps={"GPSLatitude": (48.0, 51.0, 23.76), "GPSLatitudeRef": "N", "GPSAltitudeRef": b"\x00", "GPSAltitude": 35.0,
+             "GPSTimeStamp": (6.0, 0.0, float("nan"))},
+    )
+    attributes = io.photo_metadata_attributes(raw)
+    assert set(attributes) == set(io.METADATA_ATTRIBUTES.values())
+    path = tmp_path / "m.exr"
+    io.write_exr(path, np.zeros((4, 8, 3), np.float32), attributes=attributes)
+    back = io.read_photo_metadata(path)
+    assert back.xmp == raw.xmp and back.exif == raw.exif and back.problems == ()
+    assert {k: v for k, v in back.gps.items() if k != "GPSTimeStamp"} == {k: v for k, v in raw.gps.items() if k != "GPSTimeStamp"}
+    assert back.gps["GPSTimeStamp"][:2] == (6.0, 0.0) and math.isnan(back.gps["GPSTimeStamp"][2])
+    assert io.photo_metadata_attributes(io.RawPhotoMetadata(None, {}, {})) == {}
+    # an EXR without them, and a garbled attribute: empty parts, never an exception
+    io.write_exr(tmp_path / "none.exr", np.zeros((4, 8, 3), np.float32))
+    assert io.read_photo_metadata(tmp_path / "none.exr") == io.RawPhotoMetadata(None, {}, {})
+    io.write_exr(tmp_path / "bad.exr", np.zeros((4, 8, 3), np.float32), attributes={io.METADATA_ATTRIBUTES["gps"]: "{not json"})
+    bad = io.read_photo_metadata(tmp_path / "bad.exr")
+    assert bad.gps == {} and "envlight:gps" in bad.problems[0]
+
+
+def test_cli_bracket_carries_the_photos_metadata(tmp_path, capsys):
+    from test_metadata import GOLDEN_EXIF, GOLDEN_GPS, gpano_xmp, write_jpeg
+
+    frames, times = hdr.simulate_bracket(_ramp_scene(), [-4, -2, 0], scale=0.5, jpeg_quality=95)
+    xmp = gpano_xmp({"ProjectionType": "equirectangular", "PoseHeadingDegrees": 123.5})
+    paths = [str(write_jpeg(tmp_path / "f0.jpg", frames[0]))]  # the first frame has no metadata: the next one's is used
+    paths += [str(write_jpeg(tmp_path / f"f{i}.jpg", f, exif=GOLDEN_EXIF, gps=GOLDEN_GPS, xmp=xmp)) for i, f in enumerate(frames[1:], 1)]
+    out = tmp_path / "merged.exr"
+    code, stdout, err = _run(["hdr", *paths, "-o", str(out), "--ev=-4,-2,0", "--json", "-"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["metadata_from"] == paths[1]
+    assert io.read_exr_attributes(out)["envlight:metadata_from"] == "f1.jpg"
+    assert io.read_photo_metadata(out) == io.read_photo_metadata(paths[1])
+    from envlight.metadata import parse_metadata
+
+    raw = io.read_photo_metadata(out)
+    parsed = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
+    assert parsed.heading_deg == 123.5 and parsed.has_place_and_time
+    assert parsed.latitude == pytest.approx(39.742476, abs=1e-5)

@@ -321,6 +321,9 @@ def test_exr_with_subsampled_channels_is_a_clear_error(monkeypatch):
         def channels(self):
             return {"R": Plane((8, 16)), "G": Plane((4, 8)), "B": Plane((8, 16))}
 
+        def header(self):
+            return {}
+
     monkeypatch.setattr(OpenEXR, "File", FakeFile)
     with pytest.raises(ImageShapeError, match="subsampled"):
         io._read_exr(Path("sub.exr"))

@@ -356,3 +356,44 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     with_metadata = relative_rmse(rig_irradiance(tagged, normals), truth)
     without = relative_rmse(rig_irradiance(plain, normals), truth)
     assert with_metadata < 0.8 * without
+
+
+# --------------------------------------------------------------------------- merged brackets
+
+
+def test_bracket_merge_keeps_the_sun_and_its_clipped_energy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A tagged −8…+2 EV bracket whose sun core (0.8°, radiance 3000) clips even in the
+    shortest frame (at 256) inside an unclipped 4° aureole, merged by ``envlight hdr``:
+    detection on the EXR labels the sun from the metadata the merge carried and, its core
+    clipped in every frame, gives it the sky-model energy between the two bounds — although
+    only a few per cent of its (grown) region is clipped, far below the LDR rule's 50 %.
+    The same EXR without metadata keeps the measured lower bound and labels no sun."""
+    from envlight import hdr, io
+    from tests.clitools import run_cli
+
+    azimuth, elevation, _ = spa_sun(150.0)
+    sun = [SyntheticLight(azimuth, elevation, 4.0, 5800.0, 40.0), SyntheticLight(azimuth, elevation, 0.8, 5800.0, 3000.0)]
+    scene, _ = render_lights(sun, H, W, background=textured_background(H, W, level=0.3), supersample=2)
+    frames, times = hdr.simulate_bracket(scene, [-8, -6, -4, -2, 0, 2], jpeg_quality=95)
+    lat, lon, alt = SPA_PLACE
+    dms = lambda v: (float(int(v)), float(int(v * 60 % 60)), round(v * 3600 % 60, 6))  # noqa: E731
+    gps = {1: "N", 2: dms(lat), 3: "W", 4: dms(abs(lon)), 5: b"\x00", 6: alt}
+    exif = {0x9003: SPA_TIME.strftime("%Y:%m:%d %H:%M:%S"), 0x9011: "-07:00"}
+    xmp = gpano_xmp({"ProjectionType": "equirectangular", "PoseHeadingDegrees": 150.0})
+    paths = [str(write_jpeg(tmp_path / f"f{i}.jpg", frame, exif=exif, gps=gps, xmp=xmp)) for i, frame in enumerate(frames)]
+    merged = tmp_path / "merged.exr"
+    code, _, err = run_cli(["hdr", *paths, "-o", str(merged), "--exposure-times", ",".join(f"{t:.9g}" for t in times)], capsys)
+    assert code == 0, err
+    assert io.read_panorama(merged).clipped_value == pytest.approx(256.0, rel=1e-3)
+    tagged = detect_file(merged, None, DetectJob(rig="full")).document
+    (found,) = suns(tagged)
+    assert 0.0 < found["clipped_fraction"] < 0.2
+    assert found["irradiance_source"] == "sky-model"
+    model = tagged["sun"]["sky_model"]
+    luma = float(np.dot(found["irradiance"], [0.2126, 0.7152, 0.0722]))
+    assert model["clipped_irradiance"] < luma < model["clear_sky_irradiance"]
+    assert luma == pytest.approx(math.sqrt(model["clipped_irradiance"] * model["clear_sky_irradiance"]), rel=1e-3)
+    assert tagged["input"]["clipped_value"] == pytest.approx(256.0, rel=1e-3)
+    plain = detect_file(merged, None, DetectJob(rig="full", read_metadata=False)).document
+    assert suns(plain) == [] and tagged["sun"]["status"] == "found"
+    assert float(np.dot(plain["lights"][0]["irradiance"], [0.2126, 0.7152, 0.0722])) == pytest.approx(model["clipped_irradiance"], rel=1e-3)

@@ -114,7 +114,10 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
     method, times from EXIF or --exposure-times/--ev. One LDR image: the thesis's
     pseudo-HDR (§4.4), which cannot recover anything above the image's clip level (see
     docs/hdr.md). Pixels clipped in every frame get the saturated value divided by the
-    shortest exposure and are marked white in <out>_clipped.png.
+    shortest exposure and are marked white in <out>_clipped.png; `envlight detect` reads
+    them back from the EXR header as saturated. The first input's photo-sphere metadata
+    (GPano XMP, EXIF place and time) is copied into the EXR header, so detection on the
+    merge finds the sun and compass directions as on the photos (docs/sun.md).
     """
     from envlight import io
     from envlight.errors import InputError, OutputError, ParameterError
@@ -153,12 +156,19 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
     except ParameterError as exc:
         raise click.BadParameter(str(exc)) from None
     attributes = result.attributes() | {"envlight:inputs": ",".join(Path(p).name for p in inputs), "envlight:times_source": source}
+    metadata_from = None
+    for path in inputs:  # place, time and GPano heading of the first photo that has any (docs/sun.md)
+        carried = io.photo_metadata_attributes(io.read_photo_metadata(path))
+        if carried:
+            attributes |= carried | {"envlight:metadata_from": Path(path).name}
+            metadata_from = str(path)
+            break
     io.write_exr(out, result.radiance, dtype="half" if half else "float", attributes=attributes)
     written = [str(out)]
     if not no_mask:
         io.write_image(mask_path, (result.clipped * 255).astype("uint8"))
         written.append(str(mask_path))
-    summary = result.summary() | {"inputs": list(inputs), "times_source": source, "output": written}
+    summary = result.summary() | {"inputs": list(inputs), "times_source": source, "metadata_from": metadata_from, "output": written}
     if json_out == "-":
         click.echo(io.dumps_json(summary), nl=False)
     elif json_out:
