@@ -397,3 +397,47 @@ def test_bracket_merge_keeps_the_sun_and_its_clipped_energy(tmp_path: Path, caps
     plain = detect_file(merged, None, DetectJob(rig="full", read_metadata=False)).document
     assert suns(plain) == [] and tagged["sun"]["status"] == "found"
     assert float(np.dot(plain["lights"][0]["irradiance"], [0.2126, 0.7152, 0.0722])) == pytest.approx(model["clipped_irradiance"], rel=1e-3)
+
+
+@pytest.mark.corpus
+def test_tagged_bracket_of_the_city_gets_its_sun_energy(tmp_path: Path, corpus: dict[str, np.ndarray], capsys: pytest.CaptureFixture[str]) -> None:
+    """The corpus city as a tagged −8…+2 EV JPEG bracket (median → 0.18 at EV 0) merged by
+    ``envlight hdr``: its sun stays clipped at −8 EV; with the metadata the merge carried the
+    diffuse-irradiance error drops (measured 0.132 → 0.044, docs/sun.md "Merged brackets")."""
+    import sys
+
+    from envlight import hdr
+    from envlight.detect import detect
+    from envlight.evaluate import (
+        brute_force_irradiance,
+        downsample_truth,
+        fibonacci_normals,
+        relative_rmse,
+        rig_irradiance,
+    )
+    from tests.clitools import run_cli
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from sun_accuracy import PLACE, time_for_elevation, write_tagged_jpeg
+
+    truth = corpus["city"]
+    true_sun = detect(truth).lights[0]
+    when = time_for_elevation(true_sun.elevation_deg, "morning")
+    position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
+    frames, times = hdr.simulate_bracket(truth, [-8, -6, -4, -2, 0, 2], scale=hdr.mid_grey_scale(truth))
+    paths = []
+    for i, frame in enumerate(frames):
+        paths.append(str(tmp_path / f"city{i}.jpg"))
+        write_tagged_jpeg(Path(paths[-1]), frame, when, (position.azimuth_deg - true_sun.azimuth_deg) % 360.0)
+    merged = tmp_path / "city.exr"
+    code, _, err = run_cli(["hdr", *paths, "-o", str(merged), "--exposure-times", ",".join(f"{t:.9g}" for t in times)], capsys)
+    assert code == 0, err
+    normals = fibonacci_normals(256)
+    expected = brute_force_irradiance(downsample_truth(truth), normals)
+    tagged = detect_file(merged, None, DetectJob()).document
+    plain = detect_file(merged, None, DetectJob(read_metadata=False)).document
+    (sun,) = suns(tagged)
+    assert sun["irradiance_source"] == "sky-model" and sun["clipped_fraction"] > 0.0
+    with_metadata = relative_rmse(rig_irradiance(tagged, normals), expected)
+    without = relative_rmse(rig_irradiance(plain, normals), expected)
+    assert with_metadata < 0.6 * without, (with_metadata, without)
