@@ -5,7 +5,8 @@ tone-scaled and encoded as sRGB JPEG (quality 92). For each size, face size W/4:
 
 * in-process: ``equirect_to_cube`` cold (map caches cleared) and warm vs
   ``py360convert.e2c`` cold and warm (py360convert 1.0.4 keeps its samplers in
-  ``functools.lru_cache``s, cleared for "cold"), medians of ``--repeats`` runs;
+  ``functools.lru_cache``s, cleared for "cold"), and a floor: six bare ``cv2.remap`` calls
+  with the maps already built; medians of ``--repeats`` runs;
 * accuracy: mean relative error ``mean(|x - ref| / (|ref| + 1e-3))`` and
   ``mean|x - ref| / mean|ref|`` against an independent 4x4-supersampled reference
   (issue formulas, bilinear taps), on a random sample of texels on all six faces; also at
@@ -170,6 +171,14 @@ def in_process(paths: dict[int, Path], repeats: int, samples: int) -> list[dict]
                 return py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
 
             calls["p360_cold"] = p360_cold
+            import cv2
+
+            maps = cm.face_maps(size, width, width // 2)  # the floor: one bilinear gather per texel, maps ready, no filter
+
+            def floor(pano=pano, maps=maps):
+                return [cv2.remap(pano, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP) for u, v in maps]
+
+            calls["floor"] = floor
             calls["p360_warm"] = lambda size=size, pano=pano: py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
             if divisor == 4:  # interleaved, so load changes hit all alike
                 timings: dict[str, list[float]] = {k: [] for k in calls}
@@ -251,8 +260,9 @@ def render(rows, whole, codecs, args) -> str:
         "`lru_cache`d samplers; py360convert `e2c`, bilinear):",
         "",
         "| input | face | envlight area cold | area warm | bilinear cold | bilinear warm | py360convert cold | py360convert warm "
-        "| py360 cold ÷ area cold | py360 warm ÷ area warm | py360 cold ÷ bilinear cold | py360 warm ÷ bilinear warm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| py360 cold ÷ area cold | py360 warm ÷ area warm | py360 cold ÷ bilinear cold | py360 warm ÷ bilinear warm "
+        "| floor: 6 bare remaps | py360 cold ÷ floor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "area_cold" in r:
@@ -260,8 +270,15 @@ def render(rows, whole, codecs, args) -> str:
                 f"| {r['width']}x{r['width'] // 2} | {r['size']} | {r['area_cold']:.3f} s | {r['area_warm']:.3f} s | "
                 f"{r['bilinear_cold']:.3f} s | {r['bilinear_warm']:.3f} s | {r['p360_cold']:.3f} s | {r['p360_warm']:.3f} s | "
                 f"{r['p360_cold'] / r['area_cold']:.1f}x | {r['p360_warm'] / r['area_warm']:.1f}x | "
-                f"{r['p360_cold'] / r['bilinear_cold']:.1f}x | {r['p360_warm'] / r['bilinear_warm']:.1f}x |"
+                f"{r['p360_cold'] / r['bilinear_cold']:.1f}x | {r['p360_warm'] / r['bilinear_warm']:.1f}x | "
+                f"{r['floor']:.3f} s | {r['p360_cold'] / r['floor']:.1f}x |"
             )
+    lines += [
+        "",
+        "The floor is six `cv2.remap` calls (`INTER_LINEAR`, float32 maps already built, no filtering, nothing else): "
+        "the cheapest resampling that reads a bilinear sample per texel, so no cube map of this quality can be "
+        "faster than py360convert by more than the last column on this machine.",
+    ]
     lines += [
         "",
         f"Mean relative error against an independent 4x4-supersampled reference ({args.samples} random texels over the "
