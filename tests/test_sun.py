@@ -394,6 +394,11 @@ def test_bracket_merge_keeps_the_sun_and_its_clipped_energy(tmp_path: Path, caps
     assert model["clipped_irradiance"] < luma < model["clear_sky_irradiance"]
     assert luma == pytest.approx(math.sqrt(model["clipped_irradiance"] * model["clear_sky_irradiance"]), rel=1e-3)
     assert tagged["input"]["clipped_value"] == pytest.approx(256.0, rel=1e-3)
+    import json
+
+    import jsonschema
+
+    jsonschema.validate(json.loads(json.dumps(tagged)), json.loads((Path(__file__).resolve().parent.parent / "docs" / "lights.schema.json").read_text()))
     plain = detect_file(merged, None, DetectJob(rig="full", read_metadata=False)).document
     assert suns(plain) == [] and tagged["sun"]["status"] == "found"
     assert float(np.dot(plain["lights"][0]["irradiance"], [0.2126, 0.7152, 0.0722])) == pytest.approx(model["clipped_irradiance"], rel=1e-3)
