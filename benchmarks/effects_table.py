@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -44,6 +46,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-sweep", action="store_true", help="skip the threshold sweep")
     parser.add_argument("--phone", action="store_true", help="only the simulated phone-photo table")
+    parser.add_argument("--next", type=float, metavar="STEP", help="only the cost of one light fewer than the adaptive rig at max_step_increase=STEP")
     args = parser.parse_args()
     if args.phone:
         phone_table()
@@ -59,6 +62,9 @@ def main() -> None:
             adaptive = apply_effects(full, panorama.pixels)
             times.append(time.perf_counter() - start)
         scenes.append((name, panorama, full, adaptive, reference, statistics.median(times)))
+    if args.next is not None:
+        next_step_table(scenes, args.next)
+        return
 
     print("| scene | lights full | lights adaptive | diffuse err full | diffuse err adaptive | ratio | shadow MAE full | shadow MAE adaptive | shadows | key share | key radius ° | key r_eff ° | ambient | cubemap | effects ms |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -134,6 +140,46 @@ def main() -> None:
         print(f"| {step} | {count} / {full_count} | {statistics.mean(e_adaptive) / statistics.mean(e_full):.3f} | "
               f"{statistics.median(e_adaptive) / statistics.median(e_full):.3f} | {worst:.2f} | "
               f"{', '.join(modes[n] for n in ('city', 'courtyard', 'forest', 'sunrise', 'sunset'))} |")
+
+
+def next_step_table(scenes: list, step: float) -> None:
+    """What one more light fewer would cost: for the adaptive rig at ``max_step_increase =
+    step``, every remaining fold and pairwise merge (the SH compensated as the adaptive step
+    does it, any separation), scored like the tables above; the cheapest per scene, and the
+    rise of the summed error that would keep the mean within 10 % of the full rig's."""
+    import itertools
+
+    from envlight.effects import _Light, _merged_rig, fold_into_sh, merge_into_sh
+
+    print()
+    print(f"| scene (max_step_increase {step}) | lights | diffuse err adaptive | cheapest next step | its rise | next | its rise |")
+    print("|---|---|---|---|---|---|---|")
+    params = EffectsParams(max_step_increase=step, max_total_increase=max(step, EffectsParams().max_total_increase))
+    e_full = e_adaptive = 0.0
+    count = 0
+    for name, panorama, full, _, reference, _ in scenes:
+        adaptive = apply_effects(full, panorama.pixels, params)
+        base = score_rig(adaptive, reference).irradiance_rmse_si
+        e_full += score_rig(full, reference).irradiance_rmse_si
+        e_adaptive += base
+        count += len(adaptive["lights"])
+        lights = [_Light(dict(record), (i,)) for i, record in enumerate(adaptive["lights"])]
+        sh = np.asarray(adaptive["ambient"]["sh"], dtype=np.float64)
+        options = []
+        for i, light in enumerate(lights):
+            rig = {"lights": [x.record for j, x in enumerate(lights) if j != i], "ambient": {"sh": fold_into_sh(sh, light.direction, light.irradiance)}}
+            kind = " (the sun)" if light.record.get("kind") == "sun" else ""
+            options.append((score_rig(rig, reference).irradiance_rmse_si - base, f"fold light {i}{kind}"))
+        for i, j in itertools.combinations(range(len(lights)), 2):
+            merged, rest = _merged_rig(lights, i, j, adaptive, cct=False)
+            rig = {"lights": [x.record for x in rest], "ambient": {"sh": merge_into_sh(sh, [lights[i], lights[j]], merged)}}
+            options.append((score_rig(rig, reference).irradiance_rmse_si - base, f"merge {i}+{j}"))
+        options.sort()
+        cells = [f"{label} | {rise:+.4f}" for rise, label in options[:2]] + ["– | –"] * (2 - len(options[:2]))
+        shadows = adaptive["effects"]["shadows"]["mode"]
+        print(f"| {name} ({shadows}) | {len(adaptive['lights'])} | {base:.4f} | " + " | ".join(cells) + " |")
+    print(f"| **all** | **{count}** | sum {e_adaptive:.4f} (full {e_full:.4f}, ratio {e_adaptive / e_full:.3f}) | "
+          f"room for a rise of {1.1 * e_full - e_adaptive:+.4f} within 10 % | | | |")
 
 
 def phone_table() -> None:
