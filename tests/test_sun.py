@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from synthetic import SyntheticLight, render_lights, textured_background
 from test_metadata import gpano_xmp, write_jpeg
 
+from envlight.detect import Light
 from envlight.errors import ParameterError
 from envlight.frame import angular_distance_deg, azimuth_elevation_to_direction
 from envlight.jobs import DetectJob, detect_file
@@ -321,14 +322,25 @@ def test_cli_options(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- corpus
 
 
-@pytest.mark.corpus
-def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[str, np.ndarray]) -> None:
-    """The corpus sunrise as a tagged, auto-exposed, clipped sRGB JPEG: the sun is labelled
-    within 2° of the HDR sun and the diffuse-irradiance error drops (measured 0.37 -> 0.22,
-    docs/accuracy.md) against the same photo without metadata."""
+def _tagged_corpus_sun(hdr: np.ndarray, half: str = "morning") -> tuple[Light, datetime, SolarPosition, float]:
+    """For a corpus sun HDR: its detected sun, and the capture time, solar position and
+    heading that benchmarks/sun_accuracy.py invents to put the sun there."""
     import sys
 
     from envlight.detect import detect
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from sun_accuracy import PLACE, time_for_elevation
+
+    true_sun = detect(hdr).lights[0]
+    when = time_for_elevation(true_sun.elevation_deg, half)
+    position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
+    return true_sun, when, position, (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
+
+
+def _errors_with_and_without_metadata(path: Path, hdr: np.ndarray) -> tuple[dict, float, float]:
+    """Detect ``path`` with and without its metadata; both diffuse-irradiance errors
+    against ``hdr`` (256 normals) and the tagged document."""
     from envlight.evaluate import (
         brute_force_irradiance,
         downsample_truth,
@@ -337,24 +349,27 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
         rig_irradiance,
     )
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-    from sun_accuracy import PLACE, phone_photo, time_for_elevation, write_tagged_jpeg
-
-    hdr = corpus["sunrise"]
-    true_sun = detect(hdr).lights[0]
-    when = time_for_elevation(true_sun.elevation_deg, "morning")
-    position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
-    path = tmp_path / "sunrise.jpg"
-    write_tagged_jpeg(path, phone_photo(hdr), when, (position.azimuth_deg - true_sun.azimuth_deg) % 360.0)
     normals = fibonacci_normals(256)
     truth = brute_force_irradiance(downsample_truth(hdr), normals)
     tagged = detect_file(path, None, DetectJob()).document
     plain = detect_file(path, None, DetectJob(read_metadata=False)).document
+    return tagged, relative_rmse(rig_irradiance(tagged, normals), truth), relative_rmse(rig_irradiance(plain, normals), truth)
+
+
+@pytest.mark.corpus
+def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[str, np.ndarray]) -> None:
+    """The corpus sunrise as a tagged, auto-exposed, clipped sRGB JPEG: the sun is labelled
+    within 2° of the HDR sun and the diffuse-irradiance error drops (measured 0.37 -> 0.22,
+    docs/accuracy.md) against the same photo without metadata."""
+    hdr = corpus["sunrise"]
+    true_sun, when, position, heading = _tagged_corpus_sun(hdr)
+    from sun_accuracy import phone_photo, write_tagged_jpeg  # on the path from _tagged_corpus_sun
+    path = tmp_path / "sunrise.jpg"
+    write_tagged_jpeg(path, phone_photo(hdr), when, heading)
+    tagged, with_metadata, without = _errors_with_and_without_metadata(path, hdr)
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    with_metadata = relative_rmse(rig_irradiance(tagged, normals), truth)
-    without = relative_rmse(rig_irradiance(plain, normals), truth)
     assert with_metadata < 0.8 * without
 
 
@@ -409,40 +424,22 @@ def test_tagged_bracket_of_the_city_gets_its_sun_energy(tmp_path: Path, corpus: 
     """The corpus city as a tagged −8…+2 EV JPEG bracket (median → 0.18 at EV 0) merged by
     ``envlight hdr``: its sun stays clipped at −8 EV; with the metadata the merge carried the
     diffuse-irradiance error drops (measured 0.132 → 0.044, docs/sun.md "Merged brackets")."""
-    import sys
-
     from envlight import hdr
-    from envlight.detect import detect
-    from envlight.evaluate import (
-        brute_force_irradiance,
-        downsample_truth,
-        fibonacci_normals,
-        relative_rmse,
-        rig_irradiance,
-    )
     from tests.clitools import run_cli
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-    from sun_accuracy import PLACE, time_for_elevation, write_tagged_jpeg
-
     truth = corpus["city"]
-    true_sun = detect(truth).lights[0]
-    when = time_for_elevation(true_sun.elevation_deg, "morning")
-    position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
+    _, when, _, heading = _tagged_corpus_sun(truth)
+    from sun_accuracy import write_tagged_jpeg  # on the path from _tagged_corpus_sun
+
     frames, times = hdr.simulate_bracket(truth, [-8, -6, -4, -2, 0, 2], scale=hdr.mid_grey_scale(truth))
     paths = []
     for i, frame in enumerate(frames):
         paths.append(str(tmp_path / f"city{i}.jpg"))
-        write_tagged_jpeg(Path(paths[-1]), frame, when, (position.azimuth_deg - true_sun.azimuth_deg) % 360.0)
+        write_tagged_jpeg(Path(paths[-1]), frame, when, heading)
     merged = tmp_path / "city.exr"
     code, _, err = run_cli(["hdr", *paths, "-o", str(merged), "--exposure-times", ",".join(f"{t:.9g}" for t in times)], capsys)
     assert code == 0, err
-    normals = fibonacci_normals(256)
-    expected = brute_force_irradiance(downsample_truth(truth), normals)
-    tagged = detect_file(merged, None, DetectJob()).document
-    plain = detect_file(merged, None, DetectJob(read_metadata=False)).document
+    tagged, with_metadata, without = _errors_with_and_without_metadata(merged, truth)
     (sun,) = suns(tagged)
     assert sun["irradiance_source"] == "sky-model" and sun["clipped_fraction"] > 0.0
-    with_metadata = relative_rmse(rig_irradiance(tagged, normals), expected)
-    without = relative_rmse(rig_irradiance(plain, normals), expected)
     assert with_metadata < 0.6 * without, (with_metadata, without)
