@@ -557,3 +557,17 @@ def test_cli_bracket_carries_the_photos_metadata(tmp_path, capsys):
     parsed = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
     assert parsed.heading_deg == 123.5 and parsed.has_place_and_time
     assert parsed.latitude == pytest.approx(39.742476, abs=1e-5)
+
+
+_TAG_VALUES = st.recursive(
+    st.one_of(st.text(max_size=12), st.integers(-10**6, 10**6), st.floats(allow_nan=False, width=64), st.binary(max_size=8)),
+    lambda inner: st.lists(inner, max_size=3).map(tuple),
+    max_leaves=6,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.dictionaries(st.text(min_size=1, max_size=10), _TAG_VALUES, max_size=4))
+def test_exif_tags_round_trip_through_json_attributes(tags):
+    # the shapes io._plain gives EXIF values: str, int, float, bytes and tuples of them
+    assert io._tags_from_json(io._json_tags(tags)) == tags
