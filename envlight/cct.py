@@ -150,6 +150,8 @@ def cct_ohno2013(rgb: np.ndarray) -> CCTResult:
     if np.min(xyz) < 0.0:
         return _undefined("colour is outside the visible gamut (negative XYZ)")
     denominator = xyz[0] + 15.0 * xyz[1] + 3.0 * xyz[2]
+    if not denominator > 0.0:  # e.g. a denormal RGB whose XYZ underflows to 0
+        return _undefined("too dark for a chromaticity (X + 15Y + 3Z underflows to 0)")
     uv = np.array([4.0 * xyz[0], 6.0 * xyz[1]]) / denominator
     kelvin, duv = uv_to_cct_ohno2013(uv)
     if not (math.isfinite(kelvin) and math.isfinite(duv)):

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 from conftest import rtol
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from envlight import ambient, cct
@@ -125,6 +125,7 @@ def test_nan_inf_and_black_never_crash(method):
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(0, 1e6, allow_nan=False), min_size=3, max_size=3))
+@example([5e-324, 0.0, 0.0])  # denormal: XYZ underflowed to 0 and the chromaticity divided 0 by 0 (found by hypothesis)
 def test_cct_finite_or_null_with_reason(rgb):
     for method in cct.METHODS:
         result = cct.correlated_colour_temperature(np.array(rgb), method=method)
