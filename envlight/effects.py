@@ -15,6 +15,10 @@ it came from and decides, from measured quantities, what a renderer must simulat
   by less than ``max_step_increase`` is folded (energy kept: ``c_i += E · Y_i(d)``), never
   dropped. Merges obey the same limit, and the total rise is capped by
   ``max_total_increase``. The shadow-casting key light is never folded.
+* ``fit`` — once the lights are chosen, the kept lights' intensities (one gain each, colour
+  kept) and the SH are fitted by least squares to the panorama's diffuse irradiance
+  (:func:`fit_rig`), when that irradiance is the scene's: HDR input with no saturated pixel
+  and only measured lights.
 * ``shadows`` — ``hard`` | ``soft`` | ``none`` from the key light's share of the irradiance
   on a surface facing it and the penumbra a sphere would cast (from its energy-weighted
   radius, :func:`effective_radius_deg`).
@@ -97,6 +101,11 @@ class EffectsParams:
         luminance varies (solid-angle weighted std) by at least this many stops.
     specular_min_peak_stops: a light makes a visible glossy highlight when its peak
         radiance exceeds the environment's mean luminance by at least this many stops.
+    fit: fit the adaptive rig's light gains and SH to the panorama's diffuse irradiance
+        (:func:`fit_rig`) where it is the scene's (HDR, nothing saturated, measured lights).
+    fit_gain_range: bounds of each light's gain in the fit: a light more than ``4×`` off
+        its region's measured energy would no longer be that light (the corpus fits give
+        0.82–2.14).
     """
 
     normals: int = 400
@@ -116,6 +125,8 @@ class EffectsParams:
     ambient_min_directional: float = 0.05
     cubemap_min_contrast_stops: float = 0.5
     specular_min_peak_stops: float = 3.0
+    fit: bool = True
+    fit_gain_range: tuple[float, float] = (0.25, 4.0)
 
     def __post_init__(self) -> None:
         if not isinstance(self.normals, int) or self.normals < 16:
@@ -130,6 +141,9 @@ class EffectsParams:
             check_range(name, getattr(self, name), 0.0, 180.0)
         for name in ("hard_min_share", "soft_min_share"):
             check_range(name, getattr(self, name), 0.0, 1.0)
+        low, high = self.fit_gain_range
+        if not (0.0 < low <= 1.0 <= high < math.inf):
+            raise ParameterError(f"fit_gain_range={self.fit_gain_range!r} must be (low, high) with 0 < low <= 1 <= high < inf")
 
 
 @dataclass(frozen=True)
@@ -298,6 +312,74 @@ def log_luminance_stats(pixels: np.ndarray) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------------- decisions
+
+
+def fit_rig(
+    directions: np.ndarray,
+    irradiance: np.ndarray,
+    normals: np.ndarray,
+    truth: np.ndarray,
+    gain_range: tuple[float, float] = (0.25, 4.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares light gains and SH for a rig's diffuse irradiance to match ``truth``.
+
+    Model (Ramamoorthi & Hanrahan 2001, eq. 8 for the SH term):
+    ``E(n) = Σ_k g_k E_k max(0, n · d_k) + Σ_i A_l(i) c_i Y_i(n)``, linear in the gains
+    ``g_k`` (one per light, shared by the three channels, so each light keeps its colour)
+    and the 27 SH coefficients ``c``. Minimises ``Σ_n Σ_rgb (E(n) − truth(n))²`` with every
+    ``g_k`` in ``gain_range``: unconstrained least squares, then the worst gain outside the
+    range is fixed at its bound and the rest solved again (an active set; at most one pass
+    per light).
+
+    ``directions`` ``(K, 3)`` unit, ``irradiance`` ``(K, 3)`` (finite, ≥ 0; K may be 0),
+    ``normals`` ``(N, 3)`` unit, ``truth`` ``(N, 3)`` finite irradiance at them (N ≥ 9 + K
+    for a determined fit). Returns ``(gains (K,), sh (9, 3))`` float64.
+    """
+    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    irradiance = np.asarray(irradiance, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64)
+    truth = np.asarray(truth, dtype=np.float64)
+    if not (np.all(np.isfinite(irradiance)) and np.all(np.isfinite(truth))):
+        raise ParameterError("fit_rig needs finite irradiance and truth")
+    count, n = directions.shape[0], normals.shape[0]
+    basis = sh_basis(normals) * SH_BAND_FACTORS  # (N, 9)
+    lobes = np.maximum(normals @ directions.T, 0.0)  # (N, K)
+    low, high = gain_range
+    gains = np.ones(count)
+    fixed = np.zeros(count, dtype=bool)
+    for _ in range(count + 1):
+        free = np.flatnonzero(~fixed)
+        rows, rhs = [], []
+        for c in range(3):
+            sh_block = np.zeros((n, 27))
+            sh_block[:, 9 * c : 9 * c + 9] = basis
+            rows.append(np.hstack([sh_block, lobes[:, free] * irradiance[free, c]]))
+            rhs.append(truth[:, c] - lobes[:, fixed] @ (gains[fixed] * irradiance[fixed, c]))
+        solution = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
+        sh = solution[:27].reshape(3, 9).T
+        gains[free] = solution[27:]
+        outside = np.maximum(low - gains[free], gains[free] - high)
+        if free.size == 0 or outside.max() <= 0.0:
+            break
+        worst = free[int(np.argmax(outside))]
+        gains[worst] = min(max(gains[worst], low), high)
+        fixed[worst] = True
+    return gains, sh
+
+
+def _fit_eligible(document: dict[str, Any], lights: list[_Light]) -> tuple[bool, str]:
+    """Whether the panorama's irradiance is the scene's, so that fitting the rig to it helps."""
+    record = document.get("input", {})
+    if record.get("kind") != "hdr":
+        return False, "LDR input: clipped and tone-curved pixels are not the scene's irradiance"
+    if record.get("clipped_value") is not None:
+        return False, "a merged bracket with pixels clipped in every frame: their radiance is a lower bound"
+    estimated = [light for light in lights if light.record.get("irradiance_source", "measured") != "measured"]
+    if estimated:
+        return False, f"{len(estimated)} light(s) carry an estimated irradiance the pixels do not hold (sky model, clip prior)"
+    if any(float(light.record.get("clipped_fraction", 0.0)) > 0.0 for light in lights):
+        return False, "a light is clipped: its pixels are a lower bound"
+    return True, ""
 
 
 def _round(value: float, digits: int = 4) -> float:
@@ -624,6 +706,9 @@ def decide_effects(
             error += increase
             lights.sort(key=lambda light: (-light.luminance, light.sources))
 
+    fit_block: dict[str, Any] = {"applied": False}
+    if rig == "adaptive":
+        fit_block, lights, sh = _fit_step(document, lights, sh, scorer, params)
     error = scorer.error(lights, sh)
     key, mode, shadow_reason, share = key_shadow(lights)
     count = len(lights)
@@ -633,8 +718,9 @@ def decide_effects(
     else:
         direct_reason = (
             f"{count} of {detected} detected lights are worth a renderer light: {len(reflections)} floor reflection(s) "
-            f"and {len(folded)} minor light(s) folded into the SH, {len(merges)} merge(s); diffuse error "
-            f"{error:.4f} vs {error_full:.4f} with every light (each step <= {params.max_step_increase}, "
+            f"and {len(folded)} minor light(s) folded into the SH, {len(merges)} merge(s)"
+            + (", gains and SH fitted" if fit_block["applied"] else "")
+            + f"; diffuse error {error:.4f} vs {error_full:.4f} with every light (each step <= {params.max_step_increase}, "
             f"total <= {params.max_total_increase})"
         )
     fraction = sh_directional_fraction(sh, scorer.normals)
@@ -667,6 +753,7 @@ def decide_effects(
         "lights": light_roles,
         "folded": folded,
         "merges": merges,
+        "fit": fit_block,
         "suppressed_reflections": reflections,
         "steps": steps,
         "shadows": {
@@ -694,6 +781,40 @@ def decide_effects(
         "params": _params(params),
     }
     return Effects(lights=tuple(light.record for light in lights), sh=sh, block=block)
+
+
+def _fit_step(document: dict[str, Any], lights: list[_Light], sh: np.ndarray, scorer: Scorer,
+              params: EffectsParams) -> tuple[dict[str, Any], list[_Light], np.ndarray]:
+    """The adaptive rig's last step: :func:`fit_rig` on the scorer's normals and truth, kept
+    only if it lowers the diffuse error. Fitted lights keep ``irradiance_measured``."""
+    from envlight.rig import round_sig
+
+    if not params.fit:
+        return {"applied": False, "reason": "fit=False"}, lights, sh
+    eligible, why = _fit_eligible(document, lights)
+    if not eligible:
+        return {"applied": False, "reason": f"not fitted: {why}"}, lights, sh
+    before = scorer.error(lights, sh)
+    directions = np.array([light.direction for light in lights]).reshape(-1, 3)
+    irradiance = np.array([light.irradiance for light in lights]).reshape(-1, 3)
+    gains, fitted_sh = fit_rig(directions, irradiance, scorer.normals, scorer.truth, params.fit_gain_range)
+    fitted = []
+    for light, gain in zip(lights, gains):
+        record = dict(light.record)
+        record["irradiance_measured"] = record["irradiance"]
+        record["irradiance"] = [round_sig(float(c)) for c in light.irradiance * gain]
+        record["irradiance_source"] = "fitted"
+        fitted.append(_Light(record, light.sources))
+    after = scorer.error(fitted, fitted_sh)
+    block: dict[str, Any] = {
+        "error_before": _round(before), "error_after": _round(after),
+        "gains": [_round(float(g)) for g in gains], "gain_range": list(params.fit_gain_range),
+    }
+    if not after < before:
+        return block | {"applied": False, "reason": f"the fit would not lower the diffuse error ({after:.4f} >= {before:.4f})"}, lights, sh
+    reason = (f"least-squares fit of {len(lights)} light gain(s) (colour kept, each in {params.fit_gain_range}) and the SH to the "
+              f"panorama's diffuse irradiance over {len(scorer.normals)} normals: error {before:.4f} -> {after:.4f}")
+    return block | {"applied": True, "reason": reason}, fitted, fitted_sh
 
 
 def _params(params: EffectsParams) -> dict[str, Any]:

@@ -13,12 +13,13 @@ from hypothesis import strategies as st
 from synthetic import SyntheticLight, render_lights, textured_background
 
 from envlight import io
-from envlight.ambient import sh_basis, sh_project
+from envlight.ambient import sh_basis, sh_irradiance, sh_project
 from envlight.effects import (
     EffectsParams,
     apply_effects,
     decide_effects,
     effective_radius_deg,
+    fit_rig,
     fold_into_sh,
     log_luminance_stats,
     merge_direction,
@@ -104,9 +105,12 @@ def test_lamp_and_its_floor_reflection_is_one_light(tmp_path):
     assert doc["lights"][0]["elevation_deg"] > 0
     suppressed = doc["effects"]["suppressed_reflections"]
     assert len(suppressed) == 1 and suppressed[0]["from"] == [1] and suppressed[0]["source"] == [0]
-    # energy kept: the reflection's irradiance went into the SH's constant band
+    # energy kept: the reflection's irradiance went into the SH's constant band (before the
+    # final fit, which then matches the panorama's irradiance instead)
+    unfitted = apply_effects(full, image, EffectsParams(fit=False))
+    assert len(unfitted["lights"]) == 1 and unfitted["effects"]["fit"]["applied"] is False
     folded = np.asarray(full["lights"][1]["irradiance"])
-    c0_gain = np.asarray(doc["ambient"]["sh"][0]) - np.asarray(full["ambient"]["sh"][0])
+    c0_gain = np.asarray(unfitted["ambient"]["sh"][0]) - np.asarray(full["ambient"]["sh"][0])
     np.testing.assert_allclose(c0_gain, folded * Y0, rtol=1e-5)
     assert _reasons(doc["effects"]) == []
 
@@ -307,7 +311,7 @@ def test_energy_is_kept_whatever_is_folded_or_merged(seed, count, step):
                        "azimuth_deg": math.degrees(math.atan2(d[0], -d[2])), "elevation_deg": math.degrees(math.asin(d[1])),
                        "peak_radiance": list(rng.uniform(1.0, 100.0, size=3))})
     document = {"input": {"width": 64, "height": 32}, "lights": lights, "ambient": {"sh": sh_project(image).tolist()}, "params": {}}
-    params = EffectsParams(normals=64, max_step_increase=step, max_total_increase=max(step, 0.01))
+    params = EffectsParams(normals=64, max_step_increase=step, max_total_increase=max(step, 0.01), fit=False)  # the steps' invariant
     effects = decide_effects(document, image, params)
 
     def invariant(sh, ls):
@@ -318,6 +322,71 @@ def test_energy_is_kept_whatever_is_folded_or_merged(seed, count, step):
     assert sorted(i for entry in effects.block["lights"] for i in entry["from"]) == sorted(
         set(range(count)) - {i for entry in effects.block["folded"] + effects.block["suppressed_reflections"] for i in entry["from"]})
     assert _reasons(effects.block) == []
+
+
+# --------------------------------------------------------------------------- the fit
+
+
+def _model(directions, irradiance, gains, sh, normals):
+    lobes = np.maximum(normals @ directions.T, 0.0)
+    return lobes @ (gains[:, None] * irradiance) + sh_irradiance(sh, normals)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**16), count=st.integers(0, 5))
+def test_fit_recovers_gains_and_sh_inside_the_range(seed, count):
+    rng = np.random.default_rng(seed)
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    irradiance = rng.uniform(0.1, 5.0, size=(count, 3))
+    gains = rng.uniform(0.3, 3.5, size=count)
+    sh = rng.normal(size=(9, 3))
+    normals = fibonacci_normals(200)
+    fitted_gains, fitted_sh = fit_rig(directions, irradiance, normals, _model(directions, irradiance, gains, sh, normals))
+    np.testing.assert_allclose(fitted_gains, gains, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(fitted_sh, sh, rtol=1e-6, atol=1e-8)
+
+
+def test_fit_keeps_gains_in_range_and_rejects_non_finite_input():
+    normals = fibonacci_normals(200)
+    directions = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    irradiance = np.ones((2, 3))
+    truth = _model(directions, irradiance, np.array([10.0, 0.01]), np.zeros((9, 3)), normals)
+    gains, _ = fit_rig(directions, irradiance, normals, truth, (0.25, 4.0))
+    assert gains[0] == 4.0 and 0.25 <= gains[1] <= 4.0  # the 10x light at its bound, the other re-solved within
+    # the bounded fit is no worse than the measured rig (gains 1, its best SH)
+    e = lambda g, c: float(np.sum((_model(directions, irradiance, g, c, normals) - truth) ** 2))  # noqa: E731
+    _, sh_at_one = fit_rig(directions, irradiance, normals, truth, (1.0, 1.0))
+    assert e(gains, fit_rig(directions, irradiance, normals, truth)[1]) <= e(np.ones(2), sh_at_one) + 1e-9
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ParameterError):
+            fit_rig(directions, irradiance, normals, np.where(truth > 0, bad, truth))
+    with pytest.raises(ParameterError):
+        EffectsParams(fit_gain_range=(2.0, 4.0))
+    with pytest.raises(ParameterError):
+        EffectsParams(fit_gain_range=(0.0, 4.0))
+
+
+def test_the_fit_runs_on_hdr_only_and_never_raises_the_error(tmp_path):
+    """A sun disc in a sky gradient: the fit lowers the adaptive rig's diffuse error and
+    keeps the measured irradiance; the same scene as an 8-bit photo is not fitted."""
+    sun = SyntheticLight(30.0, 40.0, 1.5, 5500.0, 400.0)
+    image, _ = render_lights([sun], H, W, supersample=2)
+    doc = _detect(tmp_path, image)
+    fit = doc["effects"]["fit"]
+    assert fit["applied"] and fit["error_after"] < fit["error_before"], fit
+    (light,) = doc["lights"]
+    assert light["irradiance_source"] == "fitted" and len(light["irradiance_measured"]) == 3
+    ratio = np.asarray(light["irradiance"]) / np.asarray(light["irradiance_measured"])
+    np.testing.assert_allclose(ratio, fit["gains"][0], rtol=1e-3)  # one gain: the colour is kept
+    assert 0.25 <= fit["gains"][0] <= 4.0
+    assert "fitted" in doc["effects"]["direct_lights"]["reason"]
+    full = _detect(tmp_path, image, rig="full")
+    assert full["effects"]["fit"]["applied"] is False and full["lights"][0]["irradiance_source"] == "measured"
+    photo = tmp_path / "photo.png"
+    io.write_image(photo, np.round(np.clip(image / 50.0, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8))
+    ldr = detect_file(photo, None, DetectJob(images=False, read_metadata=False)).document
+    assert ldr["effects"]["fit"]["applied"] is False and "LDR" in ldr["effects"]["fit"]["reason"]
 
 
 # --------------------------------------------------------------------------- measures
@@ -457,6 +526,7 @@ def test_corpus_sun_scenes_have_exactly_one_hard_shadow_key_light(corpus_rigs, n
 def test_corpus_adaptive_keeps_at_most_half_the_lights_at_bounded_error(corpus_rigs):
     normals = fibonacci_normals(1000)  # issue 6's grid, denser than (and not turned like) the decisions' 400
     full_count = adaptive_count = 0
+    errors_full, errors_adaptive = [], []
     for name, (full, adaptive, pixels) in corpus_rigs.items():
         full_count += len(full["lights"])
         adaptive_count += len(adaptive["lights"])
@@ -466,4 +536,10 @@ def test_corpus_adaptive_keeps_at_most_half_the_lights_at_bounded_error(corpus_r
         assert e_adaptive <= e_full + EffectsParams().max_total_increase + 0.002, name
         assert e_adaptive <= 0.03, name  # issue 2's HDR target still holds
         assert _reasons(adaptive["effects"]) == [], name
+        assert adaptive["effects"]["fit"]["applied"], name  # HDR, nothing clipped: the fit runs
+        errors_full.append(e_full)
+        errors_adaptive.append(e_adaptive)
     assert 2 * adaptive_count <= full_count, (adaptive_count, full_count)
+    # the issue's judged pair: at most half the lights, diffuse error within 10 % over the set
+    # (measured 13 of 27 lights, 0.976 of the full rig's summed error; docs/effects.md)
+    assert sum(errors_adaptive) <= 1.10 * sum(errors_full), (sum(errors_adaptive), sum(errors_full))
