@@ -293,6 +293,26 @@ def test_lights_json_matches_the_published_schema(tmp_path, pano_file, capsys):
         jsonschema.validate(broken, schema)
 
 
+def test_every_irradiance_source_follows_the_schema(tmp_path, capsys):
+    # an LDR lamp in a dark room gets the clip prior; an HDR scene's adaptive rig is fitted
+    import jsonschema
+    from conftest import ROOT
+
+    schema = json.loads((ROOT / "docs" / "lights.schema.json").read_text())
+    room = np.full((128, 256, 3), 0.02, np.float32)
+    lamp, _ = render_lights([SyntheticLight(40.0, 30.0, 3.0, 3000.0, 50.0)], 128, 256, background=room)
+    io.write_image(tmp_path / "room.png", np.round(np.clip(lamp, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8))
+    io.write_exr(tmp_path / "scene.exr", _scene())
+    seen = set()
+    for name in ("room.png", "scene.exr"):
+        code, out, err = _run(["-q", "detect", str(tmp_path / name), "-o", str(tmp_path / "o"), "--no-metadata", "--json", "-"], capsys)
+        assert code == 0, err
+        document = json.loads(out)
+        jsonschema.validate(document, schema)
+        seen |= {light["irradiance_source"] for light in document["lights"]}
+    assert {"clip-prior", "fitted"} <= seen, seen
+
+
 def test_overlay_circles_each_light_at_its_scaled_position():
     from envlight.draw import overlay
 
