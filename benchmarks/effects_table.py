@@ -46,6 +46,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-sweep", action="store_true", help="skip the threshold sweep")
     parser.add_argument("--phone", action="store_true", help="only the simulated phone-photo table")
+    parser.add_argument("--holdout", action="store_true", help="only both rigs scored on 2000 normals with the truth at 1024 columns")
     parser.add_argument("--next", type=float, metavar="STEP", help="only the cost of one light fewer than the adaptive rig at max_step_increase=STEP")
     args = parser.parse_args()
     if args.phone:
@@ -64,6 +65,9 @@ def main() -> None:
         scenes.append((name, panorama, full, adaptive, reference, statistics.median(times)))
     if args.next is not None:
         next_step_table(scenes, args.next)
+        return
+    if args.holdout:
+        holdout_table(scenes)
         return
 
     print("| scene | lights full | lights adaptive | diffuse err full | diffuse err adaptive | ratio | shadow MAE full | shadow MAE adaptive | shadows | key share | key radius ° | key r_eff ° | ambient | cubemap | effects ms |")
@@ -140,6 +144,23 @@ def main() -> None:
         print(f"| {step} | {count} / {full_count} | {statistics.mean(e_adaptive) / statistics.mean(e_full):.3f} | "
               f"{statistics.median(e_adaptive) / statistics.median(e_full):.3f} | {worst:.2f} | "
               f"{', '.join(modes[n] for n in ('city', 'courtyard', 'forest', 'sunrise', 'sunset'))} |")
+
+
+def holdout_table(scenes: list) -> None:
+    """Both rigs scored on a grid the adaptive step never saw: 2000 Fibonacci normals, truth
+    at 1024 columns (the fit uses 400 turned normals at 256 columns)."""
+    dense = EvalParams(normals=2000, truth_width=1024)
+    print()
+    print("| scene | diffuse err full (1000 n, 256 px) | adaptive | full (2000 n, 1024 px) | adaptive | fit gains |")
+    print("|---|---|---|---|---|---|")
+    sums = np.zeros(4)
+    for name, panorama, full, adaptive, reference, _ in scenes:
+        held = prepare_truth(panorama.pixels, dense)
+        row = [score_rig(rig, ref).irradiance_rmse_si for ref in (reference, held) for rig in (full, adaptive)]
+        sums += row
+        gains = ", ".join(f"{g:.2f}" for g in adaptive["effects"]["fit"].get("gains", []))
+        print(f"| {name} | " + " | ".join(f"{e:.4f}" for e in row) + f" | {gains} |")
+    print(f"| **ratio of sums** | | {sums[1] / sums[0]:.3f} | | {sums[3] / sums[2]:.3f} | |")
 
 
 def next_step_table(scenes: list, step: float) -> None:
