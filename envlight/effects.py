@@ -374,6 +374,8 @@ def _fit_eligible(document: dict[str, Any], lights: list[_Light]) -> tuple[bool,
         return False, "LDR input: clipped and tone-curved pixels are not the scene's irradiance"
     if record.get("clipped_value") is not None:
         return False, "a merged bracket with pixels clipped in every frame: their radiance is a lower bound"
+    if (document.get("metadata") or {}).get("crop") is not None:
+        return False, "a partial panorama: its unknown area is not the scene's irradiance"
     estimated = [light for light in lights if light.record.get("irradiance_source", "measured") != "measured"]
     if estimated:
         return False, f"{len(estimated)} light(s) carry an estimated irradiance the pixels do not hold (sky model, clip prior)"

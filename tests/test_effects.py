@@ -387,6 +387,12 @@ def test_the_fit_runs_on_hdr_only_and_never_raises_the_error(tmp_path):
     io.write_image(photo, np.round(np.clip(image / 50.0, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8))
     ldr = detect_file(photo, None, DetectJob(images=False, read_metadata=False)).document
     assert ldr["effects"]["fit"]["applied"] is False and "LDR" in ldr["effects"]["fit"]["reason"]
+    # the other cases where the pixels are not the scene: a saturated merge, a partial sphere
+    for change, words in (({"input": doc["input"] | {"clipped_value": 256.0}}, "merged bracket"),
+                          ({"metadata": {"crop": {"full_width": 2 * W}}}, "partial panorama"),
+                          ({"lights": [doc["lights"][0] | {"irradiance_source": "sky-model"}]}, "estimated")):
+        other = apply_effects(full | change, image)
+        assert other["effects"]["fit"]["applied"] is False and words in other["effects"]["fit"]["reason"], change
 
 
 # --------------------------------------------------------------------------- measures
