@@ -708,7 +708,7 @@ def decide_effects(
             error += increase
             lights.sort(key=lambda light: (-light.luminance, light.sources))
 
-    fit_block: dict[str, Any] = {"applied": False}
+    fit_block: dict[str, Any] = {"applied": False, "reason": "rig=full: the lights as detected (thesis behaviour), not fitted"}
     if rig == "adaptive":
         fit_block, lights, sh = _fit_step(document, lights, sh, scorer, params)
     error = scorer.error(lights, sh)

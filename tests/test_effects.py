@@ -46,7 +46,7 @@ def _detect(tmp_path, image: np.ndarray, rig: str = "adaptive") -> dict:
 def _reasons(block: dict) -> list[str]:
     """Every decision of an effects block that lacks a non-empty reason."""
     missing = []
-    for name in ("direct_lights", "shadows", "ambient", "specular", "reflections"):
+    for name in ("direct_lights", "shadows", "ambient", "specular", "reflections", "fit"):
         if not str(block[name].get("reason", "")).strip():
             missing.append(name)
     for name in ("folded", "merges", "suppressed_reflections", "steps"):
