@@ -207,12 +207,10 @@ def run_file(path: Path, row: Row, outdir: Path) -> tuple[Any, float, float]:
 
 
 def run_bracket(frames: list[np.ndarray], times: np.ndarray, row: Row, outdir: Path, name: str) -> tuple[dict[str, Any], float, float]:
-    from envlight.hdr import merge_bracket
+    from envlight.hdr import bracket_panorama, merge_bracket
 
     wall, cpu = time.perf_counter(), time.process_time()
-    merged = merge_bracket(frames, times)
-    panorama = io.Panorama(pixels=merged.radiance, path=name, kind="hdr", linearised=True, bit_depth=32,
-                           clip_level=None, nonfinite_pixels=0, negative_pixels=0)
+    panorama = bracket_panorama(merge_bracket(frames, times), name)
     image, result, document = detect_panorama(panorama, row.job)
     write_detect_artefacts(outdir / name, image, result, document, row.job)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu

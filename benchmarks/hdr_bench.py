@@ -84,8 +84,11 @@ def well_exposed(frames: list[np.ndarray]) -> np.ndarray:
     return mask
 
 
-def rig_error(pixels: np.ndarray, truth_e: np.ndarray) -> tuple[float, object, object]:
-    _, result, document = detect_panorama(panorama(pixels), JOB)
+def rig_error(source: io.Panorama, truth_e: np.ndarray) -> tuple[float, object, object]:
+    """Rig error of detection on ``source``: :func:`panorama` of a truth, or
+    :func:`envlight.hdr.bracket_panorama` of a merge (saturation as ``envlight detect``
+    reads it back from the merged EXR)."""
+    _, result, document = detect_panorama(source, JOB)
     return relative_rmse(rig_irradiance(document, NORMALS), truth_e), result, document
 
 
@@ -109,7 +112,7 @@ def accuracy(quality: int) -> None:
     for name in NAMES:
         truth = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
         truth_e = brute_force_irradiance(downsample_truth(truth), NORMALS)
-        truth_rig, truth_result, _ = rig_error(truth, truth_e)
+        truth_rig, truth_result, _ = rig_error(panorama(truth), truth_e)
         for base, scale in (("mid-grey", hdr.mid_grey_scale(truth)), ("unit", 1.0)):
             for bracket, evs in BRACKETS.items():
                 frames, times = hdr.simulate_bracket(truth, evs, scale=scale, jpeg_quality=quality)
@@ -120,14 +123,17 @@ def accuracy(quality: int) -> None:
                         raw = cv2.createMergeDebevec().process(frames, times.astype(np.float32), hdr.srgb_response().astype(np.float32).reshape(256, 1, 3))
                         nonfinite = int((~np.isfinite(raw)).sum())
                         radiance = np.nan_to_num(raw, nan=0.0, posinf=0.0)
-                        clipped = hdr.merge_bracket(frames, times).clipped
+                        guarded = hdr.merge_bracket(frames, times)
+                        source = dataclasses.replace(hdr.bracket_panorama(guarded), pixels=radiance)
+                        clipped = guarded.clipped
                         note = f" ({nonfinite} non-finite)" if nonfinite else ""
                     else:
                         merged = hdr.merge_bracket(frames, times, hdr.MergeParams(method=method))
                         radiance, clipped, note = merged.radiance, merged.clipped, ""
+                        source = hdr.bracket_panorama(merged)
                     m_luma = radiance @ LUMA
                     rad_error = float(np.median(np.abs(m_luma[good] - t_luma[good]) / np.maximum(t_luma[good], 1e-12)))
-                    error, result, _ = rig_error(radiance, truth_e)
+                    error, result, _ = rig_error(source, truth_e)
                     map_error = relative_rmse(brute_force_irradiance(downsample_truth(radiance), NORMALS), truth_e)
                     errors, skipped = light_errors(truth_result, result, clipped, scale)
                     finite = [e for e in errors if np.isfinite(e)]
@@ -181,8 +187,7 @@ def cliplevel(quality: int) -> None:
                 clip = max(merged.clipped_value) if merged.clipped.any() else None
                 hdr_growth = dataclasses.replace(JOB, params=dataclasses.replace(JOB.params, grow=HDR_GROW))
                 for clip_level, job in ((None, JOB), (clip, JOB), (clip, hdr_growth)):
-                    pano = io.Panorama(pixels=merged.radiance, path="merged.exr", kind="hdr", linearised=True, bit_depth=32,
-                                       clip_level=clip_level, nonfinite_pixels=0, negative_pixels=0)
+                    pano = dataclasses.replace(hdr.bracket_panorama(merged), clip_level=clip_level)
                     _, _, document = detect_panorama(pano, job)
                     errors.append(relative_rmse(rig_irradiance(document, NORMALS), truth_e))
                 for column, error in zip((today, told, told_hdr), errors):
@@ -205,12 +210,12 @@ def pseudo(quality: int) -> None:
         frames, times = hdr.simulate_bracket(truth, BRACKETS["-8..+2"], scale=scale, jpeg_quality=quality)
         ldr_codes = frames[BRACKETS["-8..+2"].index(0)]
         ldr = cv2.LUT(ldr_codes, hdr.srgb_response().astype(np.float32).reshape(256, 1, 3))
-        images = {
-            "LDR": ldr,
-            "thesis": hdr.pseudo_hdr(ldr_codes).radiance,
-            "srgb": hdr.pseudo_hdr(ldr_codes, hdr.PseudoHDRParams(response="srgb", method="debevec")).radiance,
-            "bracket": hdr.merge_bracket(frames, times).radiance,
+        results = {
+            "thesis": hdr.pseudo_hdr(ldr_codes),
+            "srgb": hdr.pseudo_hdr(ldr_codes, hdr.PseudoHDRParams(response="srgb", method="debevec")),
+            "bracket": hdr.merge_bracket(frames, times),
         }
+        images = {"LDR": ldr} | {k: r.radiance for k, r in results.items()}
 
         def ratio(x: np.ndarray) -> float:
             y = x @ LUMA
@@ -220,7 +225,7 @@ def pseudo(quality: int) -> None:
                                    nonfinite_pixels=0, negative_pixels=0)
         _, _, document = detect_panorama(ldr_panorama, JOB)
         errors = [relative_rmse(rig_irradiance(document, NORMALS), truth_e)]
-        errors += [rig_error(images[k], truth_e)[0] for k in ("thesis", "srgb", "bracket")]
+        errors += [rig_error(hdr.bracket_panorama(results[k]), truth_e)[0] for k in ("thesis", "srgb", "bracket")]
         ratios = [ratio(truth)] + [ratio(images[k]) for k in ("LDR", "thesis", "srgb", "bracket")]
         print(f"| {name} | " + " | ".join(f"{r:.4g}" for r in ratios) + " | " + " | ".join(f"{e:.4f}" for e in errors) + " |", flush=True)
 

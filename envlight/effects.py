@@ -372,6 +372,8 @@ def _fit_eligible(document: dict[str, Any], lights: list[_Light]) -> tuple[bool,
     record = document.get("input", {})
     if record.get("kind") != "hdr":
         return False, "LDR input: clipped and tone-curved pixels are not the scene's irradiance"
+    if record.get("made_by") == "pseudo-hdr":
+        return False, "a pseudo-HDR of one LDR photo (thesis 4.4): its clipped pixels are not the scene's"
     if record.get("clipped_value") is not None:
         return False, "a merged bracket with pixels clipped in every frame: their radiance is a lower bound"
     if (document.get("metadata") or {}).get("crop") is not None:

@@ -68,6 +68,9 @@ class Panorama:
     clipped: np.ndarray | None = None
     #: A merged bracket's value of pixels clipped in every frame (largest channel), else None.
     clipped_value: float | None = None
+    #: For an EXR written by ``envlight hdr``: "bracket" or "pseudo-hdr" (its
+    #: ``envlight:hdr_mode``); None for any other input.
+    made_by: str | None = None
 
     @property
     def height(self) -> int:
@@ -100,7 +103,9 @@ class Panorama:
         }
         if self.reduce > 1:
             record["decode_reduce"] = self.reduce
-        if self.clipped_value is not None:  # a merged bracket: its saturation (io._with_merge_clipping)
+        if self.made_by is not None:  # an EXR of envlight hdr (io._with_merge_clipping)
+            record["made_by"] = self.made_by
+        if self.clipped_value is not None:  # a merged bracket's saturation
             record["clipped_value"] = float(f"{self.clipped_value:.7g}")
         return record
 
@@ -608,11 +613,15 @@ def _with_merge_clipping(panorama: Panorama, header: dict[str, Any]) -> Panorama
     channel; every merged value is at most it) and records it in the header; such a pixel's
     radiance is only a lower bound. Marks ``Panorama.clipped`` (1 where some channel is at
     ≥ 0.999 × its clipped value, or at the half-float maximum it was clamped to) and
-    ``Panorama.clipped_value`` (the largest channel's value). Other EXRs, and pseudo-HDR
-    merges (whose clipped pixels are not at one value), are returned as they are.
+    ``Panorama.clipped_value`` (the largest channel's value), and ``made_by``. A pseudo-HDR
+    (whose clipped pixels are not at one value) only gets ``made_by``; other EXRs are
+    returned as they are.
     """
+    mode = header.get("envlight:hdr_mode")
+    if mode in ("bracket", "pseudo"):
+        panorama = dataclasses.replace(panorama, made_by="bracket" if mode == "bracket" else "pseudo-hdr")
     text = header.get(CLIPPED_VALUE_ATTRIBUTE)
-    if text is None or str(header.get("envlight:hdr_mode", "bracket")) != "bracket":
+    if text is None or mode != "bracket":
         return panorama
     try:
         values = [float(v) for v in str(text).split(",")]

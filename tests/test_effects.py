@@ -389,6 +389,7 @@ def test_the_fit_runs_on_hdr_only_and_never_raises_the_error(tmp_path):
     assert ldr["effects"]["fit"]["applied"] is False and "LDR" in ldr["effects"]["fit"]["reason"]
     # the other cases where the pixels are not the scene: a saturated merge, a partial sphere
     for change, words in (({"input": doc["input"] | {"clipped_value": 256.0}}, "merged bracket"),
+                          ({"input": doc["input"] | {"made_by": "pseudo-hdr"}}, "pseudo-HDR"),
                           ({"metadata": {"crop": {"full_width": 2 * W}}}, "partial panorama"),
                           ({"lights": [doc["lights"][0] | {"irradiance_source": "sky-model"}]}, "estimated")):
         other = apply_effects(full | change, image)

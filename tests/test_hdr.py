@@ -452,7 +452,7 @@ def test_corpus_lights_and_rig_on_the_merge(corpus, name):
     merged = hdr.merge_bracket(frames, times)
     job = DetectJob(read_metadata=False)
     _, truth_result, _ = detect_panorama(_hdr_panorama(truth), job)
-    _, merged_result, document = detect_panorama(_hdr_panorama(merged.radiance), job)
+    _, merged_result, document = detect_panorama(hdr.bracket_panorama(merged), job)
     compared = 0
     for light in truth_result.lights:
         region = truth_result.labels == light.label
@@ -494,6 +494,28 @@ def test_merged_exr_reads_back_its_clipped_pixels(tmp_path):
     # max_width: the mask is area-downsampled with the pixels (fractions)
     small = io.read_panorama(tmp_path / "m.exr", max_width=8)
     assert small.clipped.shape == (4, 8) and small.clipped.sum() == pytest.approx(expected.sum() / 4)
+
+
+def test_bracket_panorama_is_what_the_merged_exr_reads_back(tmp_path, capsys):
+    frames, times = hdr.simulate_bracket(_ramp_scene() * 40.0, [-4, -2, 0], scale=1.0)
+    merged = hdr.merge_bracket(frames, times)
+    assert merged.clipped.any() and not merged.clipped.all()
+    paths = []
+    for i, frame in enumerate(frames):
+        paths.append(str(tmp_path / f"f{i}.png"))
+        io.write_image(paths[-1], frame)
+    out = tmp_path / "m.exr"
+    assert _run(["hdr", *paths, "-o", str(out), "--ev=-4,-2,0"], capsys)[0] == 0
+    read, memory = io.read_panorama(out), hdr.bracket_panorama(merged)
+    np.testing.assert_array_equal(read.clipped, memory.clipped)
+    assert read.clipped_value == pytest.approx(memory.clipped_value, rel=1e-6)
+    assert read.made_by == memory.made_by == "bracket" and read.input_record()["made_by"] == "bracket"
+    # a pseudo-HDR is marked as made from one photo, without a saturation map
+    pseudo = tmp_path / "p.exr"
+    assert _run(["hdr", paths[2], "-o", str(pseudo)], capsys)[0] == 0
+    back = io.read_panorama(pseudo)
+    assert back.made_by == "pseudo-hdr" and back.clipped is None and back.clipped_value is None
+    assert hdr.bracket_panorama(hdr.pseudo_hdr(frames[2])).made_by == "pseudo-hdr"
 
 
 def test_merged_exr_saturation_edge_cases(tmp_path):
