@@ -124,6 +124,25 @@ def main() -> None:
         times.append(time.perf_counter() - start)
     print(f"| 2048 (upscaled) | courtyard | {len(big_full['lights'])} | {statistics.median(times):.2f} |")
 
+    print()
+    print("| lights | fit_rig ms (400 normals, random rig and truth, median of 20) |")
+    print("|---|---|")
+    from envlight.effects import fit_rig
+    from envlight.evaluate import fibonacci_normals
+
+    normals = fibonacci_normals(EffectsParams().normals)
+    rng = np.random.default_rng(0)
+    for count in (1, 4, 8):
+        directions = rng.normal(size=(count, 3))
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        irradiance, truth = rng.uniform(0.1, 2.0, (count, 3)), rng.uniform(0.0, 1.0, (len(normals), 3))
+        times = []
+        for _ in range(20):
+            start = time.perf_counter()
+            fit_rig(directions, irradiance, normals, truth)
+            times.append(time.perf_counter() - start)
+        print(f"| {count} | {1000 * statistics.median(times):.1f} |")
+
     if args.no_sweep:
         return
     print()
