@@ -46,6 +46,8 @@ class DetectJob:
     #: "adaptive" (default): only the effects the scene calls for (envlight.effects, issue 7);
     #: "full": every detected light (thesis behaviour). Both get the ``effects`` block.
     rig: str = "adaptive"
+    #: envlight.effects.EffectsParams of the adaptive step (None = defaults).
+    effects: Any = None
     #: thesis §4.4 order: replace an LDR input by its pseudo-HDR (envlight.hdr) before detection.
     pseudo_hdr: bool = False
     #: the ``--quality`` preset this job was built from (:data:`QUALITY_PRESETS`), or None.
@@ -71,10 +73,12 @@ QUALITY_PRESETS: dict[str, dict[str, Any]] = {
     # JPEG decoded at 1/2-1/8 size in the DCT domain, analysed at 512 columns (0.7°/px)
     "fast": {"analysis_width": 512, "fast_decode": True},
     "balanced": {"analysis_width": DEFAULT_ANALYSIS_WIDTH},
-    # every input pixel analysed, up to 16 lights, all of them kept (no adaptive folding),
+    # every input pixel analysed, up to 16 lights, none folded (the adaptive step only
+    # merges and suppresses what lowers the error, then fits the HDR rig: docs/effects.md),
     # extra threshold rounds down to 5 × the mean luminance (finds the dimmer lamps of a
     # clipped photo: corpus phone-photo mean error 0.2244 -> 0.2192; HDR unchanged)
-    "best": {"analysis_width": None, "max_lights": 16, "rig": "full", "stop_ratio": 5.0},
+    "best": {"analysis_width": None, "max_lights": 16, "stop_ratio": 5.0,
+             "effects": {"max_step_increase": 0.0, "max_total_increase": 0.0}},
 }
 
 
@@ -91,6 +95,10 @@ def quality_job(quality: str = "balanced", *, params: dict[str, Any] | None = No
     preset = QUALITY_PRESETS[quality]
     chosen_params = {k: v for k, v in preset.items() if k in param_names} | dict(params or {})
     chosen_fields = {k: v for k, v in preset.items() if k not in param_names} | fields
+    if isinstance(chosen_fields.get("effects"), dict):  # a preset's thresholds (effects imported only here)
+        from envlight.effects import EffectsParams
+
+        chosen_fields["effects"] = EffectsParams(**chosen_fields["effects"])
     detect_params = DetectParams.for_thesis(**chosen_params) if thesis else DetectParams(**chosen_params)
     return DetectJob(params=detect_params, quality=quality, **chosen_fields)
 
@@ -160,8 +168,10 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
     see :func:`_detect_photo` for what it adds.
     """
     prepare_detection().result()
-    from envlight.effects import apply_effects, prepare_scoring
+    from envlight.effects import EffectsParams, apply_effects, prepare_scoring
     from envlight.sun import orient_lights
+
+    effects = job.effects or EffectsParams()
 
     if job.pseudo_hdr:  # thesis §4.4 order: an LDR input becomes its pseudo-HDR first
         from envlight.hdr import pseudo_hdr_panorama
@@ -169,9 +179,9 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
         panorama = pseudo_hdr_panorama(panorama)
     # the adaptive step's truth, beside detection; used if detection analysed these very
     # pixels, not a yaw-rolled or cropped-canvas copy (decide_effects checks)
-    scoring = _meanwhile(prepare_scoring, panorama.pixels)
+    scoring = _meanwhile(prepare_scoring, panorama.pixels, effects)
     image, result, document = _detect_photo(panorama, job, metadata)
-    return image, result, orient_lights(apply_effects(document, image, rig=job.rig, scoring=scoring.result()))
+    return image, result, orient_lights(apply_effects(document, image, effects, rig=job.rig, scoring=scoring.result()))
 
 
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]:

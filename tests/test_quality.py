@@ -24,7 +24,9 @@ def test_presets_map_to_job_fields() -> None:
     # balanced is the plain default job, so the default output does not change
     assert balanced.analysis_width == DEFAULT_ANALYSIS_WIDTH == DetectJob().analysis_width
     assert balanced.params == DetectJob().params and balanced.rig == DetectJob().rig
-    assert best.analysis_width is None and best.params.max_lights == 16 and best.rig == "full" and best.params.stop_ratio == 5.0
+    assert best.analysis_width is None and best.params.max_lights == 16 and best.rig == "adaptive" and best.params.stop_ratio == 5.0
+    assert best.effects.max_step_increase == 0.0 and best.effects.max_total_increase == 0.0  # nothing folded
+    assert fast.effects is None and balanced.effects is None
     assert [j.record()["quality"] for j in (fast, balanced, best)] == ["fast", "balanced", "best"]
 
 
@@ -104,7 +106,9 @@ def test_cli_quality_presets_and_overrides(tmp_path) -> None:
     assert fast["params"]["quality"] == "fast" and fast["params"]["analysis_width"] == 128
     assert fast["input"]["width"] == 512 and fast["input"]["decode_reduce"] == 4
     assert all(0 <= light["pixel"][0] < 512 for light in fast["lights"])  # file pixels, not decoded ones
-    best = run("--quality", "best", "--max-lights", "3", "--rig", "adaptive")
-    assert best["params"]["max_lights"] == 3 and best["params"]["rig"] == "adaptive" and best["params"]["analysis_width"] is None
+    best = run("--quality", "best", "--max-lights", "3", "--rig", "full")
+    assert best["params"]["max_lights"] == 3 and best["params"]["rig"] == "full" and best["params"]["analysis_width"] is None
+    best = run("--quality", "best")
+    assert best["effects"]["params"]["max_step_increase"] == 0.0 and best["effects"]["folded"] == []
     bad = runner.invoke(cli, ["detect", str(path), "--quality", "ultra"])
     assert bad.exit_code == 2
