@@ -1,7 +1,7 @@
 """Benchmark ``envlight.hdr``: bracket-merge accuracy on the corpus, the pseudo-HDR's limits,
 and the time per merge at 2K/4K/8K.
 
-Run: ``python benchmarks/hdr_bench.py [--part accuracy|calibrate|cliplevel|pseudo|timing|all] [--repeat 3]
+Run: ``python benchmarks/hdr_bench.py [--part accuracy|calibrate|cliplevel|prior|pseudo|timing|all] [--repeat 3]
 [--sizes 2048,4096,8192] [--quality 90]``
 
 Accuracy: every corpus HDR is the truth. Brackets −4…+4 EV and −8…+2 EV (2 EV steps) are
@@ -199,6 +199,57 @@ def cliplevel(quality: int) -> None:
     print(f"| **cases ≤ 0.08** | | | | {counts} |")
 
 
+def prior(quality: int) -> None:
+    """A trial, not what envlight does: each light's clipped core (its pixels clipped in every
+    frame of a −8…+2 EV merge) scaled by a constant gain, optionally only where the ring from
+    2 to 4 radii around it is darker than ``surround`` × the clipped value (detect's LDR lamp
+    test). Full rig (every light keeps its region), no metadata."""
+    from envlight.detect import luminance
+    from envlight.frame import direction_grid, row_solid_angles
+
+    gains, surrounds = (5.0, 10.0, 20.0, 40.0), (None, 0.1, 0.01)
+    job = dataclasses.replace(JOB, rig="full")
+    print(f"\n### Constant gain on the clipped cores of −8…+2 EV merges (JPEG q{quality}, trial)\n")
+    cases = []
+    for name in NAMES:
+        truth = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
+        truth_e = brute_force_irradiance(downsample_truth(truth), NORMALS)
+        for base, scale in (("mid-grey", hdr.mid_grey_scale(truth)), ("unit", 1.0)):
+            frames, times = hdr.simulate_bracket(truth, BRACKETS["-8..+2"], scale=scale, jpeg_quality=quality)
+            merged = hdr.merge_bracket(frames, times)
+            image, result, document = detect_panorama(hdr.bracket_panorama(merged), job)
+            h, w = image.shape[:2]
+            clipped = cv2.resize(merged.clipped.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+            energy = luminance(image) * row_solid_angles(h, w)[:, None]
+            grid = direction_grid(h, w)
+            level = float(max(merged.clipped_value))
+            lights = []
+            for index, light in enumerate(result.lights):
+                region = result.labels == light.label
+                core, total = float((energy * clipped)[region].sum()), float(energy[region].sum())
+                cosine = grid @ np.asarray(light.direction, dtype=np.float32)
+                radius = np.radians(max(light.angular_radius_deg, 0.5))
+                ring = (cosine <= np.cos(2 * radius)) & (cosine >= np.cos(4 * radius))
+                dark = float(luminance(image)[ring].mean()) / level if ring.any() else 0.0
+                lights.append((index, core, total, dark))
+            cases.append((f"{name} {base}", document, lights, truth_e))
+    print("| gain | surround test | " + " | ".join(c[0] for c in cases) + " | mean | cases ≤ 0.08 |")
+    print("|---|---|" + "---|" * (len(cases) + 2))
+    for gain in (1.0, *gains):
+        for surround in ((None,) if gain == 1.0 else surrounds):
+            errors = []
+            for _, document, lights, truth_e in cases:
+                rig = {**document, "lights": [dict(light) for light in document["lights"]]}
+                for index, core, total, dark in lights:
+                    if core > 0.0 and total > 0.0 and (surround is None or dark < surround):
+                        factor = (total + (gain - 1.0) * core) / total
+                        rig["lights"][index]["irradiance"] = [c * factor for c in rig["lights"][index]["irradiance"]]
+                errors.append(relative_rmse(rig_irradiance(rig, NORMALS), truth_e))
+            label = "–" if surround is None else f"< {surround} × clipped value"
+            print(f"| {gain:g} | {label} | " + " | ".join(f"{e:.3f}" for e in errors) +
+                  f" | {statistics.mean(errors):.3f} | {sum(e <= 0.08 for e in errors)} |", flush=True)
+
+
 def pseudo(quality: int) -> None:
     print(f"\n### Pseudo-HDR vs the LDR frame vs a real bracket (mid-grey EV 0, JPEG q{quality})\n")
     print("| scene | peak/median truth | LDR | pseudo (calibrate, opencv) | pseudo (srgb, debevec) | bracket −8…+2 | rig error LDR | pseudo (calibrate, opencv) | pseudo (srgb, debevec) | bracket |")
@@ -263,7 +314,7 @@ def merge_calls(frames: list[np.ndarray], times: np.ndarray, response: np.ndarra
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=["accuracy", "calibrate", "cliplevel", "pseudo", "timing", "all"], default="all")
+    parser.add_argument("--part", choices=["accuracy", "calibrate", "cliplevel", "prior", "pseudo", "timing", "all"], default="all")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--sizes", default="2048,4096,8192")
     parser.add_argument("--quality", type=int, default=90)
@@ -275,6 +326,8 @@ def main() -> None:
         calibrate(args.quality)
     if args.part in ("cliplevel", "all"):
         cliplevel(args.quality)
+    if args.part in ("prior", "all"):
+        prior(args.quality)
     if args.part in ("pseudo", "all"):
         pseudo(args.quality)
     if args.part in ("timing", "all"):
