@@ -175,6 +175,14 @@ class _Light:
         return float(self.irradiance @ LUMA_REC709)
 
     @property
+    def measured_luminance(self) -> float:
+        """Luminance of the irradiance the region measured (``irradiance_measured`` of a
+        fitted light, else ``irradiance``)."""
+        if self.record.get("irradiance_source") == "fitted":
+            return float(np.asarray(self.record["irradiance_measured"], dtype=np.float64) @ LUMA_REC709)
+        return self.luminance
+
+    @property
     def radius(self) -> float:
         return float(self.record.get("angular_radius_deg", 0.0))
 
@@ -618,9 +626,11 @@ def decide_effects(
     def key_shadow(ls: list[_Light]) -> tuple[int | None, str, str, float]:
         if not ls:
             return None, "none", "no direct light: nothing casts a shadow", 0.0
-        k = max(range(len(ls)), key=lambda i: (ls[i].luminance, -i))
+        # measured energy (before the fit's gains): the shadow thresholds were set on it, and
+        # the fit's gain is a diffuse compensation, not a brighter shadow caster
+        k = max(range(len(ls)), key=lambda i: (ls[i].measured_luminance, -i))
         facing = scorer.irradiance_at(ls[k].direction)
-        share = ls[k].luminance / facing if facing > 0.0 else 0.0
+        share = ls[k].measured_luminance / facing if facing > 0.0 else 0.0
         share = float(min(max(share, 0.0), 1.0))
         mode, reason = _shadow_mode(source_radius(ls[k]), share, params)
         return k, mode, reason, share

@@ -383,6 +383,8 @@ def test_the_fit_runs_on_hdr_only_and_never_raises_the_error(tmp_path):
     assert "fitted" in doc["effects"]["direct_lights"]["reason"]
     full = _detect(tmp_path, image, rig="full")
     assert full["effects"]["fit"]["applied"] is False and full["lights"][0]["irradiance_source"] == "measured"
+    # the shadow decision uses the measured energy, on which its thresholds were set
+    assert doc["effects"]["shadows"]["key_share"] == full["effects"]["shadows"]["key_share"]
     photo = tmp_path / "photo.png"
     io.write_image(photo, np.round(np.clip(image / 50.0, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8))
     ldr = detect_file(photo, None, DetectJob(images=False, read_metadata=False)).document
