@@ -613,7 +613,8 @@ def _with_merge_clipping(panorama: Panorama, header: dict[str, Any]) -> Panorama
     channel; every merged value is at most it) and records it in the header; such a pixel's
     radiance is only a lower bound. Marks ``Panorama.clipped`` (1 where some channel is at
     ≥ 0.999 × its clipped value, or at the half-float maximum it was clamped to) and
-    ``Panorama.clipped_value`` (the largest channel's value), and ``made_by``. A pseudo-HDR
+    ``Panorama.clipped_value`` (the largest channel's value) when any pixel is, and
+    ``made_by``. A pseudo-HDR
     (whose clipped pixels are not at one value) only gets ``made_by``; other EXRs are
     returned as they are.
     """
@@ -634,6 +635,8 @@ def _with_merge_clipping(panorama: Panorama, header: dict[str, Any]) -> Panorama
     levels = np.float32(0.999) * np.asarray(values, dtype=np.float32)
     pixels = panorama.pixels
     at = (pixels[..., 0] >= levels[0]) | (pixels[..., 1] >= levels[1]) | (pixels[..., 2] >= levels[2])
+    if not at.any():  # nothing clipped in every frame: the merge is the scene's radiance throughout
+        return panorama
     return dataclasses.replace(panorama, clipped=at.astype(np.float32), clipped_value=max(values))
 
 

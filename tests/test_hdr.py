@@ -534,6 +534,9 @@ def test_merged_exr_saturation_edge_cases(tmp_path):
         assert read.clipped is None and read.clipped_value is None, text
     io.write_exr(tmp_path / "plain.exr", pixels)
     assert io.read_panorama(tmp_path / "plain.exr").clipped is None
+    # a merge with nothing clipped in every frame: no saturation (as hdr.bracket_panorama)
+    calm = io.read_panorama(_write_merge(tmp_path / "calm.exr", np.full((8, 16, 3), 0.5, np.float32), (1e6,) * 3))
+    assert calm.clipped is None and calm.clipped_value is None and calm.made_by == "bracket"
 
 
 def test_photo_metadata_round_trips_through_exr_attributes(tmp_path):
