@@ -614,9 +614,8 @@ def _with_merge_clipping(panorama: Panorama, header: dict[str, Any]) -> Panorama
     radiance is only a lower bound. Marks ``Panorama.clipped`` (1 where some channel is at
     ≥ 0.999 × its clipped value, or at the half-float maximum it was clamped to) and
     ``Panorama.clipped_value`` (the largest channel's value) when any pixel is, and
-    ``made_by``. A pseudo-HDR
-    (whose clipped pixels are not at one value) only gets ``made_by``; other EXRs are
-    returned as they are.
+    ``made_by``. A pseudo-HDR (whose clipped pixels are not at one value) only gets
+    ``made_by``; other EXRs are returned as they are.
     """
     mode = header.get("envlight:hdr_mode")
     if mode in ("bracket", "pseudo"):
