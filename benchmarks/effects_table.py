@@ -146,29 +146,36 @@ def main() -> None:
     if args.no_sweep:
         return
     print()
-    print("| max_step_increase | lights adaptive / full | mean err ratio | median err ratio | worst scene ratio | shadows (city, courtyard, forest, sunrise, sunset) |")
-    print("|---|---|---|---|---|---|")
+    print("| max_step_increase | lights adaptive / full | mean err ratio | held-out ratio (2000 n, 1024 px) | median err ratio | worst scene ratio | shadows (city, courtyard, forest, sunrise, sunset) |")
+    print("|---|---|---|---|---|---|---|")
+    held = [prepare_truth(panorama.pixels, HELD_OUT) for _, panorama, *_ in scenes]
     for step in SWEEP:
         params = EffectsParams(max_step_increase=step, max_total_increase=max(step, EffectsParams().max_total_increase))
         count = full_count = 0
-        e_full, e_adaptive, modes = [], [], {}
-        for name, panorama, full, _, reference, _ in scenes:
+        e_full, e_adaptive, h_full, h_adaptive, modes = [], [], [], [], {}
+        for (name, panorama, full, _, reference, _), dense in zip(scenes, held):
             adaptive = apply_effects(full, panorama.pixels, params)
             count += len(adaptive["lights"])
             full_count += len(full["lights"])
             e_full.append(score_rig(full, reference).irradiance_rmse_si)
             e_adaptive.append(score_rig(adaptive, reference).irradiance_rmse_si)
+            h_full.append(score_rig(full, dense).irradiance_rmse_si)
+            h_adaptive.append(score_rig(adaptive, dense).irradiance_rmse_si)
             modes[name] = adaptive["effects"]["shadows"]["mode"]
         worst = max(a / f for a, f in zip(e_adaptive, e_full))
         print(f"| {step} | {count} / {full_count} | {statistics.mean(e_adaptive) / statistics.mean(e_full):.3f} | "
+              f"{sum(h_adaptive) / sum(h_full):.3f} | "
               f"{statistics.median(e_adaptive) / statistics.median(e_full):.3f} | {worst:.2f} | "
               f"{', '.join(modes[n] for n in ('city', 'courtyard', 'forest', 'sunrise', 'sunset'))} |")
 
 
+#: A grid the adaptive step never sees (it fits and decides on 400 turned normals at 256 columns).
+HELD_OUT = EvalParams(normals=2000, truth_width=1024)
+
+
 def holdout_table(scenes: list) -> None:
-    """Both rigs scored on a grid the adaptive step never saw: 2000 Fibonacci normals, truth
-    at 1024 columns (the fit uses 400 turned normals at 256 columns)."""
-    dense = EvalParams(normals=2000, truth_width=1024)
+    """Both rigs scored on :data:`HELD_OUT`."""
+    dense = HELD_OUT
     print()
     print("| scene | diffuse err full (1000 n, 256 px) | adaptive | full (2000 n, 1024 px) | adaptive | fit gains |")
     print("|---|---|---|---|---|---|")
