@@ -220,6 +220,7 @@ def whole_process(path: Path, folder: Path, repeats: int) -> dict[str, float]:
         "envlight_bilinear": envlight[:-2] + ["--filter", "bilinear", "-o", str(folder / "ours_bilinear.exr")],
         "baseline_zips": [sys.executable, str(folder / "baseline.py"), str(path), str(folder / "b.exr"), "zips"],
         "baseline_zip": [sys.executable, str(folder / "baseline.py"), str(path), str(folder / "b.exr"), "zip"],
+        "baseline_none": [sys.executable, str(folder / "baseline.py"), str(path), str(folder / "b.exr"), "none"],
         "py360": [sys.executable, str(folder / "py360.py"), str(path), str(folder / "p.exr")],
     }
     times: dict[str, list[float]] = {k: [] for k in commands}
@@ -303,6 +304,7 @@ def render(rows, whole, codecs, args) -> str:
             f"| `envlight cubemap in.jpg -o out.exr --filter bilinear` | {w['envlight_bilinear']:.2f} s | {w['envlight'] / w['envlight_bilinear']:.2f} |",
             f"| decode JPEG + write same-size EXR (ZIPS) | {w['baseline_zips']:.2f} s | {w['envlight'] / w['baseline_zips']:.2f} |",
             f"| decode JPEG + write same-size EXR (ZIP, OpenEXR's default) | {w['baseline_zip']:.2f} s | {w['envlight'] / w['baseline_zip']:.2f} |",
+            f"| decode JPEG + write same-size EXR (uncompressed) | {w['baseline_none']:.2f} s | {w['envlight'] / w['baseline_none']:.2f} |",
             f"| decode + py360convert `e2c` + write EXR (ZIPS) | {w['py360']:.2f} s | {w['envlight'] / w['py360']:.2f} |",
         ]
     if codecs:

@@ -208,14 +208,17 @@ def _elevation_rows(t: np.ndarray, kind: str, width: int, height: int) -> np.nda
     return frame.direction_to_pixel(cube_to_envlight(cube), width, height)[1]
 
 
-def _mirror_columns(right: np.ndarray, size: int, flip: float | None = None) -> np.ndarray:
+def _mirror_columns(right: np.ndarray, size: int, flip: float | None = None, columns: int | None = None) -> np.ndarray:
     """Full ``(rows, size) float32`` array from its right half (columns ``size//2 …``),
-    the left half being the mirror image (``flip - value`` if ``flip`` is given)."""
+    the left half being the mirror image (``flip - value`` if ``flip`` is given); with
+    ``columns`` > size, allocated that wide with the last column repeated (one buffer, no
+    padding copy)."""
     half = size // 2
-    out = np.empty((right.shape[0], size), dtype=np.float32)
-    out[:, half:] = right
+    out = np.empty((right.shape[0], columns or size), dtype=np.float32)
+    out[:, half:size] = right
     mirror = right[:, ::-1] if size % 2 == 0 else right[:, :0:-1]
     out[:, :half] = mirror if flip is None else flip - mirror
+    out[:, size:] = out[:, size - 1 : size]
     return out
 
 
@@ -223,13 +226,14 @@ def _symmetric(t: np.ndarray) -> bool:
     return bool(np.allclose(t[::-1], -t, atol=1e-12, rtol=0.0))
 
 
-def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: int | None = None) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """Panorama pixel coordinates ``(u, v)`` of the face points ``a = ta[i]``, ``b = tb[j]``.
 
     Returns six ``(map_u, map_v)`` pairs of ``(len(tb), len(ta)) float32`` in :data:`FACES`
     order, as :func:`envlight.frame.direction_to_pixel` gives them for the face formulas
     (u in [-0.5, W - 0.5), wrapped; v clamped to [0, H - 1] so the poles never wrap).
     ``ta`` and ``tb`` must be symmetric about 0 (as texel centres and corners are).
+    ``columns`` (≥ ``len(ta)``): the maps' width, the extra columns repeating the last point.
 
     The cube's structure saves work without a second convention: on the four side faces
     u depends only on ``a`` and v only on ``b / sqrt(1 + a^2)`` (the tangent of the
@@ -246,17 +250,18 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int) -> tuple[
     right = ta[half:]  # a >= 0; the left half is its mirror image (column k <-> size-1-k)
     table_t = np.linspace(-1.0, 1.0, _TABLE_SAMPLES)
     ratio = (tb[:, None] / np.sqrt(1.0 + right[None, :] ** 2)).astype(np.float32)
-    v_side = _mirror_columns(_lookup(ratio, table_t, _elevation_rows(table_t, "side", width, height)), ta.size)
+    columns = columns or ta.size
+    v_side = _mirror_columns(_lookup(ratio, table_t, _elevation_rows(table_t, "side", width, height)), ta.size, columns=columns)
     np.clip(v_side, 0.0, height - 1.0, out=v_side)
     table_r = np.linspace(0.0, math.sqrt(2.0) + 1e-9, _TABLE_SAMPLES)
     rho = np.hypot(right[None, :], tb[:, None]).astype(np.float32)
-    v_top = _mirror_columns(_lookup(rho, table_r, _elevation_rows(table_r, "polar", width, height)), ta.size)
+    v_top = _mirror_columns(_lookup(rho, table_r, _elevation_rows(table_r, "polar", width, height)), ta.size, columns=columns)
     np.clip(v_top, 0.0, height - 1.0, out=v_top)
     # +Y azimuth on the right half, mirrored onto the left half (a -> -a: u -> W - 1 - u).
     a, b = np.meshgrid(right.astype(np.float32), tb.astype(np.float32))
     top = np.stack([a, np.ones_like(a), -b], axis=-1)  # envlight of cube +Y (a, 1, b)
     u_right = frame.direction_to_pixel(top, width, height, dtype=np.float32)[0]
-    u_top = _mirror_columns(u_right, ta.size, flip=width - 1.0)
+    u_top = _mirror_columns(u_right, ta.size, flip=width - 1.0, columns=columns)
     maps: dict[str, tuple[np.ndarray, np.ndarray]] = {
         "py": (u_top, v_top),
         "ny": (np.ascontiguousarray(u_top[::-1]), np.ascontiguousarray((height - 1.0) - v_top[::-1])),
@@ -264,7 +269,10 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int) -> tuple[
     for name in ("px", "nx", "pz", "nz"):
         row = cube_to_envlight(_cube_direction(name, ta, np.full_like(ta, tb[0])))
         u_row = frame.direction_to_pixel(row, width, height)[0].astype(np.float32)
-        maps[name] = (np.ascontiguousarray(np.broadcast_to(u_row, (tb.size, ta.size))), v_side)
+        u_map = np.empty((tb.size, columns), dtype=np.float32)
+        u_map[:, : ta.size] = u_row
+        u_map[:, ta.size :] = u_row[-1]
+        maps[name] = (u_map, v_side)
     return tuple(maps[name] for name in FACES)
 
 
@@ -295,11 +303,7 @@ def corner_maps(size: int, width: int, height: int) -> tuple[tuple[np.ndarray, n
     16 for ``cv2.remap``'s fast path. Cached."""
     corners = face_coordinates(size, 0.0, size + 1)
     padded = -(-(size + 1) // _MAP_COLUMN_MULTIPLE) * _MAP_COLUMN_MULTIPLE
-    out = []
-    for u, v in grid_maps(corners, corners, width, height):
-        extra = padded - (size + 1)
-        out.append(tuple(np.ascontiguousarray(np.pad(m, ((0, 0), (0, extra)), mode="edge")) for m in (u, v)))
-    return tuple(out)
+    return grid_maps(corners, corners, width, height, columns=padded)
 
 
 # --------------------------------------------------------------------------- resampling
@@ -425,9 +429,15 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
     centre_maps, corner_maps_ = face_maps(fine, width, height), corner_maps(fine, width, height)
     patch = _polar_patch(pixels, fine, centre_maps[FACES.index("py")][1])
     faces = []
+    # one scratch buffer each for the centre samples, the corner samples and their 2x2 sums,
+    # reused by the six faces (fresh 150 MB per face at 8K cost more in page faults than the
+    # arithmetic); a face returned as float32 gets its own array from addWeighted.
+    centre = np.empty((fine, fine, 3), np.float32)
+    corner = np.empty(corner_maps_[0][0].shape + (3,), np.float32)
+    box = np.empty_like(corner)
     for name, (cu, cv), (ku, kv) in zip(FACES, centre_maps, corner_maps_):
-        centre = cv2.remap(pixels, cu, cv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        corner = cv2.remap(pixels, ku, kv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        cv2.remap(pixels, cu, cv, cv2.INTER_LINEAR, dst=centre, borderMode=cv2.BORDER_WRAP)
+        cv2.remap(pixels, ku, kv, cv2.INTER_LINEAR, dst=corner, borderMode=cv2.BORDER_WRAP)
         if patch is not None and name in ("py", "ny"):
             square, top, bottom = patch
             source = top if name == "py" else bottom
@@ -435,7 +445,7 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
             band = slice(square.start, square.stop + 1)
             centre[square, square] = cv2.remap(source, np.ascontiguousarray(cu[square, square]), np.ascontiguousarray(cv[square, square] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
             corner[band, band] = cv2.remap(source, np.ascontiguousarray(ku[band, band]), np.ascontiguousarray(kv[band, band] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        box = cv2.boxFilter(corner, -1, (2, 2), normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+        cv2.boxFilter(corner, -1, (2, 2), dst=box, normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
         target = None if targets is None or scale > 1 else targets[len(faces)]
         if target is not None:  # write the half-float result in place (caller checked the range)
             faces.append(cv2.addWeighted(centre, CENTRE_WEIGHT, box[:fine, :fine], (1.0 - CENTRE_WEIGHT) / 4.0, 0.0, dst=target, dtype=cv2.CV_16F))
