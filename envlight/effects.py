@@ -103,6 +103,9 @@ class EffectsParams:
         radiance exceeds the environment's mean luminance by at least this many stops.
     fit: fit the adaptive rig's light gains and SH to the panorama's diffuse irradiance
         (:func:`fit_rig`) where it is the scene's (HDR, nothing saturated, measured lights).
+    fit_truth_width: the width of the brute-force truth the fit uses (its own, finer than
+        ``truth_width``: at 256 columns a sun of a few pixels is spread, and the fitted
+        gain with it; 512 measured as good as 1024 on the corpus, docs/effects.md).
     fit_gain_range: bounds of each light's gain in the fit: a light more than ``4×`` off
         its region's measured energy would no longer be that light (the corpus fits give
         0.82–2.14).
@@ -127,12 +130,15 @@ class EffectsParams:
     specular_min_peak_stops: float = 3.0
     fit: bool = True
     fit_gain_range: tuple[float, float] = (0.25, 4.0)
+    fit_truth_width: int = 512
 
     def __post_init__(self) -> None:
         if not isinstance(self.normals, int) or self.normals < 16:
             raise ParameterError(f"normals={self.normals!r} must be an integer >= 16")
-        if not isinstance(self.truth_width, int) or self.truth_width < 8:
-            raise ParameterError(f"truth_width={self.truth_width!r} must be an integer >= 8")
+        for name in ("truth_width", "fit_truth_width"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 8:
+                raise ParameterError(f"{name}={value!r} must be an integer >= 8")
         for name in ("max_step_increase", "max_total_increase", "merge_factor", "reflection_azimuth_tol_deg",
                      "reflection_elevation_tol_deg", "reflection_min_elevation_deg", "reflection_max_ratio", "reflection_gap", "ambient_min_directional",
                      "cubemap_min_contrast_stops", "specular_min_peak_stops"):
@@ -808,6 +814,8 @@ def _fit_step(document: dict[str, Any], lights: list[_Light], sh: np.ndarray, sc
     eligible, why = _fit_eligible(document, lights)
     if not eligible:
         return {"applied": False, "reason": f"not fitted: {why}"}, lights, sh
+    if params.fit_truth_width != params.truth_width:  # the fit's own, finer truth (same turned normals)
+        scorer = Scorer(scorer.pixels, dataclasses.replace(params, truth_width=params.fit_truth_width))
     before = scorer.error(lights, sh)
     directions = np.array([light.direction for light in lights]).reshape(-1, 3)
     irradiance = np.array([light.irradiance for light in lights]).reshape(-1, 3)
@@ -827,7 +835,8 @@ def _fit_step(document: dict[str, Any], lights: list[_Light], sh: np.ndarray, sc
     if not after < before:
         return block | {"applied": False, "reason": f"the fit would not lower the diffuse error ({after:.4f} >= {before:.4f})"}, lights, sh
     reason = (f"least-squares fit of {len(lights)} light gain(s) (colour kept, each in {params.fit_gain_range}) and the SH to the "
-              f"panorama's diffuse irradiance over {len(scorer.normals)} normals: error {before:.4f} -> {after:.4f}")
+              f"panorama's diffuse irradiance over {len(scorer.normals)} normals at {params.fit_truth_width} columns: "
+              f"error {before:.4f} -> {after:.4f}")
     return block | {"applied": True, "reason": reason}, fitted, fitted_sh
 
 

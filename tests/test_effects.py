@@ -465,7 +465,7 @@ def test_merge_direction_of_opposite_lights_keeps_the_heavier():
 
 
 @pytest.mark.parametrize("changes", [{"merge_factor": -1.0}, {"hard_min_share": 1.5}, {"normals": 3}, {"max_step_increase": float("nan")},
-                                     {"soft_max_radius_deg": float("inf")}])
+                                     {"soft_max_radius_deg": float("inf")}, {"fit_truth_width": 4}, {"fit_truth_width": 512.0}])
 def test_bad_params_raise(changes):
     with pytest.raises(ParameterError):
         EffectsParams(**changes)
