@@ -652,20 +652,15 @@ def pseudo_hdr_panorama(panorama: Any, params: PseudoHDRParams = PseudoHDRParams
 
 def bracket_panorama(result: HDRResult, path: str = "merged.exr") -> Any:
     """The :class:`envlight.io.Panorama` that ``envlight hdr``'s EXR of ``result`` reads back
-    as: the radiance as HDR and, for a bracket with pixels clipped in every frame, those
-    pixels as ``clipped`` with their ``clipped_value`` (as :func:`envlight.io.read_panorama`
-    marks them from the header). So detection in memory treats the merge as on file: a
-    clipped sun may get the sky model, and the adaptive rig is not fitted to lower bounds."""
-    from envlight.io import Panorama
+    as: the radiance as HDR with the saturation rule of the reader
+    (:func:`envlight.io.with_merge_saturation` on :meth:`HDRResult.attributes`). So detection
+    in memory treats the merge as on file: a clipped sun may get the sky model, and the
+    adaptive rig is not fitted to lower bounds."""
+    from envlight.io import Panorama, with_merge_saturation
 
-    saturated = result.mode == "bracket" and bool(np.any(result.clipped))
-    return Panorama(
-        pixels=result.radiance, path=path, kind="hdr", linearised=True, bit_depth=32, clip_level=None,
-        nonfinite_pixels=0, negative_pixels=0,
-        clipped=result.clipped.astype(np.float32) if saturated else None,
-        clipped_value=max(result.clipped_value) if saturated else None,
-        made_by="bracket" if result.mode == "bracket" else "pseudo-hdr",
-    )
+    panorama = Panorama(pixels=result.radiance, path=path, kind="hdr", linearised=True, bit_depth=32, clip_level=None,
+                        nonfinite_pixels=0, negative_pixels=0)
+    return with_merge_saturation(panorama, result.attributes())
 
 
 # --------------------------------------------------------------------------- simulation

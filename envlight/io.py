@@ -64,7 +64,7 @@ class Panorama:
     #: For an LDR image area-downsampled by the loader (``max_width``): the fraction of
     #: each pixel's source pixels that were clipped (any channel at the top code), (H, W).
     #: For a merged bracket (an EXR from ``envlight hdr``): 1 where the pixel was clipped
-    #: in every frame (:func:`_with_merge_clipping`), its radiance only a lower bound.
+    #: in every frame (:func:`with_merge_saturation`), its radiance only a lower bound.
     clipped: np.ndarray | None = None
     #: A merged bracket's value of pixels clipped in every frame (largest channel), else None.
     clipped_value: float | None = None
@@ -103,7 +103,7 @@ class Panorama:
         }
         if self.reduce > 1:
             record["decode_reduce"] = self.reduce
-        if self.made_by is not None:  # an EXR of envlight hdr (io._with_merge_clipping)
+        if self.made_by is not None:  # an EXR of envlight hdr (with_merge_saturation)
             record["made_by"] = self.made_by
         if self.clipped_value is not None:  # a merged bracket's saturation
             record["clipped_value"] = float(f"{self.clipped_value:.7g}")
@@ -373,15 +373,29 @@ def read_panorama(
     expected = (-(-height // reduce), -(-width // reduce))  # libjpeg rounds scaled sizes up
     if raw.shape[:2] != expected:
         raise InputError(f"{path}: decoded size {raw.shape[1]}x{raw.shape[0]} differs from header {width}x{height}")
-    if max_width is not None and raw.shape[1] > max_width:
-        panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=max_width, bgr=bgr, header=header)
-        return dataclasses.replace(panorama, reduce=reduce, source_size=(width, height))
-    panorama = _to_panorama(raw, str(path), linearise=linearise)
-    if exr:
-        panorama = _with_merge_clipping(panorama, header)
-    if reduce > 1:
+    small = max_width is not None and raw.shape[1] > max_width
+    if small and raw.dtype in (np.uint8, np.uint16):
+        panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=max_width, bgr=bgr)
+    else:
+        if bgr:  # a float Radiance HDR decoded for downsampling
+            raw = np.ascontiguousarray(raw[:, :, ::-1])
+        panorama = with_merge_saturation(_to_panorama(raw, str(path), linearise=linearise), header)
+        if small:
+            panorama = _area_downsampled(panorama, max_width)
+    if small or reduce > 1:
         panorama = dataclasses.replace(panorama, reduce=reduce, source_size=(width, height))
     return panorama
+
+
+def _area_downsampled(panorama: Panorama, width: int) -> Panorama:
+    """``panorama`` area-downsampled to ``width`` columns (2:1 rows kept), its saturation
+    map with it (each pixel's clipped fraction)."""
+    cv2 = _cv2()
+    h, w = panorama.pixels.shape[:2]
+    target = (width, max(1, int(round(h * width / w))))
+    small = cv2.resize(panorama.pixels, target, interpolation=cv2.INTER_AREA).reshape(target[1], target[0], 3)
+    clipped = None if panorama.clipped is None else cv2.resize(panorama.clipped, target, interpolation=cv2.INTER_AREA)
+    return dataclasses.replace(panorama, pixels=np.ascontiguousarray(small), clipped=clipped)
 
 
 #: Rows of the decoded image linearised at a time by :func:`_to_small_panorama` (rounded
@@ -390,9 +404,8 @@ def read_panorama(
 STRIP_ROWS = 64
 
 
-def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: int, bgr: bool = False,
-                       header: dict[str, Any] | None = None) -> Panorama:
-    """Decode codes to linear light and area-downsample to ``width`` columns.
+def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: int, bgr: bool = False) -> Panorama:
+    """Decode 8/16-bit codes to linear light and area-downsample to ``width`` columns.
 
     For 8-bit input whose size is an integer multiple of the target, strip by strip, the
     strips shared among one thread per CPU (OpenCV releases the GIL; INTER_AREA with an
@@ -406,13 +419,6 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     cv2 = _cv2()
     h, w = raw.shape[:2]
     target = (width, max(1, int(round(h * width / w))))
-    if raw.dtype not in (np.uint8, np.uint16):
-        if bgr:
-            raw = np.ascontiguousarray(raw[:, :, ::-1])
-        full = _with_merge_clipping(_to_panorama(raw, path, linearise=linearise), header or {})
-        small = cv2.resize(full.pixels, target, interpolation=cv2.INTER_AREA)
-        clipped = None if full.clipped is None else cv2.resize(full.clipped, target, interpolation=cv2.INTER_AREA)
-        return dataclasses.replace(full, pixels=np.ascontiguousarray(small.reshape(target[1], target[0], 3)), clipped=clipped)
     from envlight.transfer import srgb_decode_table
 
     top = np.iinfo(raw.dtype).max
@@ -606,8 +612,8 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
 CLIPPED_VALUE_ATTRIBUTE = "envlight:clipped_value"
 
 
-def _with_merge_clipping(panorama: Panorama, header: dict[str, Any]) -> Panorama:
-    """A merged bracket's saturation, read back from its EXR header.
+def with_merge_saturation(panorama: Panorama, header: dict[str, Any]) -> Panorama:
+    """A merged bracket's saturation, from its EXR header (``envlight hdr``'s attributes).
 
     ``envlight hdr`` gives a pixel clipped in every frame the value ``clipped_value`` (per
     channel; every merged value is at most it) and records it in the header; such a pixel's

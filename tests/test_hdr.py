@@ -508,6 +508,7 @@ def test_bracket_panorama_is_what_the_merged_exr_reads_back(tmp_path, capsys):
     assert _run(["hdr", *paths, "-o", str(out), "--ev=-4,-2,0"], capsys)[0] == 0
     read, memory = io.read_panorama(out), hdr.bracket_panorama(merged)
     np.testing.assert_array_equal(read.clipped, memory.clipped)
+    np.testing.assert_array_equal(memory.clipped, merged.clipped)  # the reader's rule finds the merge's own mask
     assert read.clipped_value == pytest.approx(memory.clipped_value, rel=1e-6)
     assert read.made_by == memory.made_by == "bracket" and read.input_record()["made_by"] == "bracket"
     # a pseudo-HDR is marked as made from one photo, without a saturation map
