@@ -251,7 +251,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
         document["input"] = panorama.input_record()
     sun = apply_sun(result.lights, result.labels, image, metadata, job.sun or SunParams(), valid=valid,
                     clip_level=saturation_level(panorama), cct_method=job.params.cct_method,
-                    merged=panorama.clip_level is None and panorama.clipped_value is not None)
+                    merged=panorama.made_by == "bracket")
     width = int(getattr(reference, "source_width", reference.width))
     height = int(getattr(reference, "source_height", reference.height))
     document = annotate_document(document, sun, metadata, width=width, height=height, extra=extra)
