@@ -148,7 +148,7 @@ def main() -> None:
     print()
     print("| max_step_increase | lights adaptive / full | mean err ratio | held-out ratio (2000 n, 1024 px) | median err ratio | worst scene ratio | shadows (city, courtyard, forest, sunrise, sunset) |")
     print("|---|---|---|---|---|---|---|")
-    held = [prepare_truth(panorama.pixels, HELD_OUT) for _, panorama, *_ in scenes]
+    held = held_out_truths(scenes)
     for step in SWEEP:
         params = EffectsParams(max_step_increase=step, max_total_increase=max(step, EffectsParams().max_total_increase))
         count = full_count = 0
@@ -173,20 +173,37 @@ def main() -> None:
 HELD_OUT = EvalParams(normals=2000, truth_width=1024)
 
 
+def held_out_truths(scenes: list) -> list:
+    """The truth of every scene on :data:`HELD_OUT`."""
+    return [prepare_truth(panorama.pixels, HELD_OUT) for _, panorama, *_ in scenes]
+
+
 def holdout_table(scenes: list) -> None:
-    """Both rigs scored on :data:`HELD_OUT`."""
-    dense = HELD_OUT
+    """Both rigs scored on :data:`HELD_OUT`, and the held-out ratio for three widths of the
+    fit's own truth (``EffectsParams.fit_truth_width``)."""
+    held = held_out_truths(scenes)
     print()
     print("| scene | diffuse err full (1000 n, 256 px) | adaptive | full (2000 n, 1024 px) | adaptive | fit gains |")
     print("|---|---|---|---|---|---|")
     sums = np.zeros(4)
-    for name, panorama, full, adaptive, reference, _ in scenes:
-        held = prepare_truth(panorama.pixels, dense)
-        row = [score_rig(rig, ref).irradiance_rmse_si for ref in (reference, held) for rig in (full, adaptive)]
+    for (name, _, full, adaptive, reference, _), dense in zip(scenes, held):
+        row = [score_rig(rig, ref).irradiance_rmse_si for ref in (reference, dense) for rig in (full, adaptive)]
         sums += row
         gains = ", ".join(f"{g:.2f}" for g in adaptive["effects"]["fit"].get("gains", []))
         print(f"| {name} | " + " | ".join(f"{e:.4f}" for e in row) + f" | {gains} |")
     print(f"| **ratio of sums** | | {sums[1] / sums[0]:.3f} | | {sums[3] / sums[2]:.3f} | |")
+    print()
+    print("| fit_truth_width | adaptive ÷ full, held out | sunrise adaptive, held out |")
+    print("|---|---|---|")
+    for width in (256, 512, 1024):
+        params = EffectsParams(fit_truth_width=width)
+        full_sum = adaptive_sum = sunrise = 0.0
+        for (name, panorama, full, _, _, _), dense in zip(scenes, held):
+            error = score_rig(apply_effects(full, panorama.pixels, params), dense).irradiance_rmse_si
+            full_sum += score_rig(full, dense).irradiance_rmse_si
+            adaptive_sum += error
+            sunrise = error if name == "sunrise" else sunrise
+        print(f"| {width} | {adaptive_sum / full_sum:.3f} | {sunrise:.4f} |")
 
 
 def next_step_table(scenes: list, step: float) -> None:

@@ -229,11 +229,12 @@ def _symmetric(t: np.ndarray) -> bool:
 def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: int | None = None) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """Panorama pixel coordinates ``(u, v)`` of the face points ``a = ta[i]``, ``b = tb[j]``.
 
-    Returns six ``(map_u, map_v)`` pairs of ``(len(tb), len(ta)) float32`` in :data:`FACES`
+    Returns six ``(map_u, map_v)`` pairs of ``(len(tb), columns) float32`` in :data:`FACES`
     order, as :func:`envlight.frame.direction_to_pixel` gives them for the face formulas
     (u in [-0.5, W - 0.5), wrapped; v clamped to [0, H - 1] so the poles never wrap).
     ``ta`` and ``tb`` must be symmetric about 0 (as texel centres and corners are).
-    ``columns`` (≥ ``len(ta)``): the maps' width, the extra columns repeating the last point.
+    ``columns`` (≥ ``len(ta)``, default ``len(ta)``): the maps' width, the extra columns
+    repeating the last point. The four side faces share one v map (read-only).
 
     The cube's structure saves work without a second convention: on the four side faces
     u depends only on ``a`` and v only on ``b / sqrt(1 + a^2)`` (the tangent of the

@@ -805,8 +805,9 @@ def decide_effects(
 
 def _fit_step(document: dict[str, Any], lights: list[_Light], sh: np.ndarray, scorer: Scorer,
               params: EffectsParams) -> tuple[dict[str, Any], list[_Light], np.ndarray]:
-    """The adaptive rig's last step: :func:`fit_rig` on the scorer's normals and truth, kept
-    only if it lowers the diffuse error. Fitted lights keep ``irradiance_measured``."""
+    """The adaptive rig's last step: :func:`fit_rig` on the scorer's (turned) normals against
+    a truth at ``params.fit_truth_width`` columns, kept only if it lowers the diffuse error
+    there. Fitted lights keep ``irradiance_measured``."""
     from envlight.rig import round_sig
 
     if not params.fit:
