@@ -203,9 +203,11 @@ def prior(quality: int) -> None:
     """A trial, not what envlight does: each light's clipped core (its pixels clipped in every
     frame of a −8…+2 EV merge) scaled by a constant gain, optionally only where the ring from
     2 to 4 radii around it is darker than ``surround`` × the clipped value (detect's LDR lamp
-    test). Full rig (every light keeps its region), no metadata."""
-    from envlight.detect import luminance
-    from envlight.frame import direction_grid, row_solid_angles
+    test, :func:`envlight.detect.surround_luminance`). Full rig (every light keeps its
+    region), no metadata. The last row is the gain each case's clipped pixels would need:
+    their energy in the truth over their energy in the merge."""
+    from envlight.detect import luminance, surround_luminance
+    from envlight.frame import row_solid_angles
 
     gains, surrounds = (5.0, 10.0, 20.0, 40.0), (None, 0.1, 0.01)
     job = dataclasses.replace(JOB, rig="full")
@@ -220,25 +222,25 @@ def prior(quality: int) -> None:
             image, result, document = detect_panorama(hdr.bracket_panorama(merged), job)
             h, w = image.shape[:2]
             clipped = cv2.resize(merged.clipped.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
-            energy = luminance(image) * row_solid_angles(h, w)[:, None]
-            grid = direction_grid(h, w)
+            luma = luminance(image)
+            energy = luma * row_solid_angles(h, w)[:, None]
             level = float(max(merged.clipped_value))
             lights = []
             for index, light in enumerate(result.lights):
                 region = result.labels == light.label
                 core, total = float((energy * clipped)[region].sum()), float(energy[region].sum())
-                cosine = grid @ np.asarray(light.direction, dtype=np.float32)
-                radius = np.radians(max(light.angular_radius_deg, 0.5))
-                ring = (cosine <= np.cos(2 * radius)) & (cosine >= np.cos(4 * radius))
-                dark = float(luminance(image)[ring].mean()) / level if ring.any() else 0.0
-                lights.append((index, core, total, dark))
-            cases.append((f"{name} {base}", document, lights, truth_e))
+                ring = surround_luminance(luma, result.labels, light)
+                lights.append((index, core, total, 0.0 if ring is None else ring / level))
+            true_energy = luminance(cv2.resize(truth * np.float32(scale), (w, h), interpolation=cv2.INTER_AREA)) * row_solid_angles(h, w)[:, None]
+            core_energy = float(np.sum(energy * clipped))
+            needed = float(np.sum(true_energy * clipped)) / core_energy if core_energy > 0 else 1.0
+            cases.append((f"{name} {base}", document, lights, truth_e, needed))
     print("| gain | surround test | " + " | ".join(c[0] for c in cases) + " | mean | cases ≤ 0.08 |")
     print("|---|---|" + "---|" * (len(cases) + 2))
     for gain in (1.0, *gains):
         for surround in ((None,) if gain == 1.0 else surrounds):
             errors = []
-            for _, document, lights, truth_e in cases:
+            for _, document, lights, truth_e, _ in cases:
                 rig = {**document, "lights": [dict(light) for light in document["lights"]]}
                 for index, core, total, dark in lights:
                     if core > 0.0 and total > 0.0 and (surround is None or dark < surround):
@@ -248,6 +250,7 @@ def prior(quality: int) -> None:
             label = "–" if surround is None else f"< {surround} × clipped value"
             print(f"| {gain:g} | {label} | " + " | ".join(f"{e:.3f}" for e in errors) +
                   f" | {statistics.mean(errors):.3f} | {sum(e <= 0.08 for e in errors)} |", flush=True)
+    print("| gain the truth needs | (clipped pixels: truth ÷ merge) | " + " | ".join(f"{c[4]:.1f}" for c in cases) + " | | |")
 
 
 def pseudo(quality: int) -> None:

@@ -482,36 +482,41 @@ def expand_clipped_lights(
     and ``irradiance_source`` "clip-prior". Domain: luminance ≥ 0; gain ≥ 1.
     """
 
-    h, w = labels.shape
-    rows_el = row_elevations(h)
-    cos_el, sin_el = np.cos(rows_el), np.sin(rows_el)
-    az = column_azimuths(w)
-    omega_rows = row_solid_angles(h, w)
     out = []
     for light in lights:
         if light.clipped_fraction <= 0.0:
             out.append(light)
             continue
-        radius = np.radians(max(light.angular_radius_deg, 0.5))
-        outer = min(4.0 * radius, np.pi)
-        d = np.asarray(light.direction)
-        rows, cols = cone_window(d, outer, h, w)  # only the pixels the outer ring can reach
-        # cos of the angle to d, separably: cosθ_v (sinφ dx − cosφ dz) + sinθ_v dy
-        horizontal = np.sin(az[cols]) * d[0] - np.cos(az[cols]) * d[2]
-        cosine = cos_el[rows, None] * horizontal[None, :] + (sin_el[rows] * d[1])[:, None]
-        window = np.ix_(rows, cols)
-        ring = (cosine < np.cos(2 * radius)) & (cosine > np.cos(outer)) & (labels[window] != light.label)
-        if not ring.any():
-            out.append(light)
-            continue
-        omega = omega_rows[rows, None] * ring
-        level = float(np.sum(luma[window] * omega) / np.sum(omega))
-        if level >= surround * clip_level:
+        level = surround_luminance(luma, labels, light)
+        if level is None or level >= surround * clip_level:
             out.append(light)
             continue
         factor = 1.0 + (gain - 1.0) * light.clipped_fraction
         out.append(replace(light, irradiance=tuple(float(c) * factor for c in light.irradiance), irradiance_source="clip-prior"))  # type: ignore[arg-type]
     return out
+
+
+def surround_luminance(luma: np.ndarray, labels: np.ndarray, light: Light) -> float | None:
+    """Solid-angle mean luminance of a light's surroundings: the ring from 2 to 4 angular
+    radii (the radius at least 0.5°) around its direction, without its own region
+    (``labels == light.label``); None when the ring holds no pixel. ``luma``, ``labels``:
+    ``(H, W)`` at the resolution the light was detected at."""
+    h, w = labels.shape
+    radius = np.radians(max(light.angular_radius_deg, 0.5))
+    outer = min(4.0 * radius, np.pi)
+    d = np.asarray(light.direction)
+    rows, cols = cone_window(d, outer, h, w)  # only the pixels the outer ring can reach
+    rows_el = row_elevations(h)[rows]
+    az = column_azimuths(w)[cols]
+    # cos of the angle to d, separably: cosθ_v (sinφ dx − cosφ dz) + sinθ_v dy
+    horizontal = np.sin(az) * d[0] - np.cos(az) * d[2]
+    cosine = np.cos(rows_el)[:, None] * horizontal[None, :] + (np.sin(rows_el) * d[1])[:, None]
+    window = np.ix_(rows, cols)
+    ring = (cosine < np.cos(2 * radius)) & (cosine > np.cos(outer)) & (labels[window] != light.label)
+    if not ring.any():
+        return None
+    omega = row_solid_angles(h, w)[rows, None] * ring
+    return float(np.sum(luma[window] * omega) / np.sum(omega))
 
 
 def _touching_labels(labels: np.ndarray, regions: np.ndarray) -> dict[int, int]:
