@@ -181,16 +181,20 @@ def against_spa(pvlib_dir: str, count: int = 2000) -> None:
 def brackets(out: Path, rig: str = "adaptive") -> None:
     """The sunny scenes as tagged −8…+2 EV brackets (issue 4's judged set-up, both base
     exposures), merged by the real ``envlight hdr`` command (``--exposure-times``), detected
-    on the merged EXR with and without the metadata it carries."""
+    on the merged EXR with and without the metadata it carries. Also, from the tagged run:
+    the share of the sun's region clipped in every frame, the clipped pixels' share of its
+    measured energy, and the HDR sun's energy over the clear-sky model's."""
     import subprocess
 
     from envlight import hdr as hdr_stage
+    from envlight.jobs import detect_panorama, read_for_detect
 
     normals = fibonacci_normals(512)
     out.mkdir(parents=True, exist_ok=True)
     evs = [-8, -6, -4, -2, 0, 2]
-    print("| scene | base | clipped px | diffuse error, merge without metadata | with metadata | sun irradiance source |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| scene | base | clipped px | diffuse error, merge without metadata | with metadata | sun irradiance source "
+          "| sun region clipped | clipped share of its energy | HDR sun ÷ clear sky |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     errors: dict[str, list[float]] = {"without": [], "with": []}
     for name, half in SCENES.items():
         hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
@@ -208,8 +212,10 @@ def brackets(out: Path, rig: str = "adaptive") -> None:
             merged = out / f"{name}_{base}_merged.exr"
             subprocess.run([sys.executable, "-m", "envlight", "hdr", *map(str, paths), "-o", str(merged), "--no-mask",
                             "--exposure-times", ",".join(f"{t:.9g}" for t in times)], check=True, stderr=subprocess.DEVNULL)
-            clipped = int(np.count_nonzero(io.read_panorama(merged).clipped))
-            with_meta = detect_file(merged, None, DetectJob(rig=rig)).document
+            job = DetectJob(rig=rig)
+            panorama, metadata = read_for_detect(merged, job)
+            clipped = int(np.count_nonzero(panorama.clipped))
+            image, result, with_meta = detect_panorama(panorama, job, metadata)
             without = detect_file(merged, None, DetectJob(rig=rig, read_metadata=False)).document
             e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)
             e_without = relative_rmse(rig_irradiance(without, normals), truth)
@@ -217,10 +223,15 @@ def brackets(out: Path, rig: str = "adaptive") -> None:
             errors["without"].append(e_without)
             suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
             source = suns[0].get("irradiance_source", "measured") if suns else "no sun found"
-            print(f"| {name} | {base} | {clipped} | {e_without:.4f} | {e_with:.4f} | {source} |", flush=True)
-    print(f"| **mean** | | | **{np.mean(errors['without']):.4f}** | **{np.mean(errors['with']):.4f}** | |")
+            region = result.labels == result.lights[with_meta["sun"]["light_index"]].label
+            energy = luminance(image) * row_solid_angles(*image.shape[:2])[:, None]
+            share = float(np.sum((energy * panorama.clipped)[region]) / np.sum(energy[region]))
+            clear = with_meta["sun"]["sky_model"]["clear_sky_irradiance"]
+            print(f"| {name} | {base} | {clipped} | {e_without:.4f} | {e_with:.4f} | {source} | {float(np.mean(panorama.clipped[region])):.3f} | "
+                  f"{share:.2f} | 1/{clear / (scale * true_sun.irradiance_luminance):.0f} |", flush=True)
+    print(f"| **mean** | | | **{np.mean(errors['without']):.4f}** | **{np.mean(errors['with']):.4f}** | | | | |")
     print(f"| **cases ≤ 0.08** | | | {sum(e <= 0.08 for e in errors['without'])} of {len(errors['without'])} | "
-          f"{sum(e <= 0.08 for e in errors['with'])} of {len(errors['with'])} | |")
+          f"{sum(e <= 0.08 for e in errors['with'])} of {len(errors['with'])} | | | | |")
 
 
 def main() -> None:
