@@ -969,9 +969,18 @@ def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
     path = Path(path)
     _check_input_path(path)
     if path.suffix.lower() == ".exr":
-        return _exr_photo_metadata(path)
-    if path.suffix.lower() not in LDR_SUFFIXES:
+        raw = _exr_photo_metadata(path)
+    elif path.suffix.lower() in LDR_SUFFIXES:
+        raw = _ldr_photo_metadata(path)
+    else:
         return RawPhotoMetadata(None, {}, {})
+    if raw.xmp is not None and len(raw.xmp) > MAX_XMP_BYTES:
+        return dataclasses.replace(raw, xmp=None, problems=(*raw.problems, f"XMP packet of {len(raw.xmp)} bytes ignored (over {MAX_XMP_BYTES})"))
+    return raw
+
+
+def _ldr_photo_metadata(path: Path) -> RawPhotoMetadata:
+    """XMP (Pillow, else a scan of a JPEG's first 256 KiB) and EXIF/GPS of a photo."""
     problems: list[str] = []
     xmp: bytes | None = None
     exif: dict[str, Any] = {}
@@ -999,9 +1008,6 @@ def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
         if start >= 0:
             end = head.find(b"</x:xmpmeta>", start)
             xmp = head[start : end + len(b"</x:xmpmeta>")] if end >= 0 else head[start:]
-    if xmp is not None and len(xmp) > MAX_XMP_BYTES:
-        problems.append(f"XMP packet of {len(xmp)} bytes ignored (over {MAX_XMP_BYTES})")
-        xmp = None
     return RawPhotoMetadata(xmp, exif, gps, tuple(problems))
 
 
@@ -1057,9 +1063,6 @@ def _exr_photo_metadata(path: Path) -> RawPhotoMetadata:
     problems: list[str] = []
     xmp = header.get(METADATA_ATTRIBUTES["xmp"])
     packet = str(xmp).encode("utf-8") if xmp is not None else None
-    if packet is not None and len(packet) > MAX_XMP_BYTES:
-        problems.append(f"XMP packet of {len(packet)} bytes ignored (over {MAX_XMP_BYTES})")
-        packet = None
     parts: dict[str, dict[str, Any]] = {"exif": {}, "gps": {}}
     for part in parts:
         text = header.get(METADATA_ATTRIBUTES[part])

@@ -597,3 +597,17 @@ _TAG_VALUES = st.recursive(
 def test_exif_tags_round_trip_through_json_attributes(tags):
     # the shapes io._plain gives EXIF values: str, int, float, bytes and tuples of them
     assert io._tags_from_json(io._json_tags(tags)) == tags
+
+
+def test_an_oversized_xmp_packet_is_ignored_in_photos_and_exrs(tmp_path, monkeypatch):
+    from test_metadata import gpano_xmp, write_jpeg
+
+    packet = gpano_xmp({"ProjectionType": "equirectangular", "PoseHeadingDegrees": 10.0})
+    photo = write_jpeg(tmp_path / "p.jpg", np.zeros((16, 32, 3), np.uint8), xmp=packet)
+    exr = tmp_path / "m.exr"
+    io.write_exr(exr, np.zeros((4, 8, 3), np.float32), attributes=io.photo_metadata_attributes(io.read_photo_metadata(photo)))
+    assert io.read_photo_metadata(exr).xmp == io.read_photo_metadata(photo).xmp == packet
+    monkeypatch.setattr(io, "MAX_XMP_BYTES", len(packet) - 1)  # one rule for both containers
+    for path in (photo, exr):
+        raw = io.read_photo_metadata(path)
+        assert raw.xmp is None and f"XMP packet of {len(packet)} bytes ignored" in raw.problems[-1], path
