@@ -366,8 +366,9 @@ def read_panorama(
     exr = path.suffix.lower() == ".exr"
     bgr = not exr and max_width is not None and -(-width // reduce) > max_width
     header: dict[str, Any] = {}
+    half = False
     if exr:
-        raw, header = _read_exr(path)
+        raw, header, half = _read_exr(path)
     else:
         raw = _read_with_cv2(path, reduce=reduce, bgr=bgr)
     expected = (-(-height // reduce), -(-width // reduce))  # libjpeg rounds scaled sizes up
@@ -379,7 +380,7 @@ def read_panorama(
     else:
         if bgr:  # a float Radiance HDR decoded for downsampling
             raw = np.ascontiguousarray(raw[:, :, ::-1])
-        panorama = with_merge_saturation(_to_panorama(raw, str(path), linearise=linearise), header)
+        panorama = with_merge_saturation(_to_panorama(raw, str(path), linearise=linearise), header, half=half)
         if small:
             panorama = _area_downsampled(panorama, max_width)
     if small or reduce > 1:
@@ -465,9 +466,9 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     )
 
 
-def _read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
-    """An EXR's colour as ``(H, W, 3) float32`` and its header (``"envlight:half"`` is
-    added: True when the colour channels are stored as half floats)."""
+def _read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any], bool]:
+    """An EXR's colour as ``(H, W, 3) float32``, its header, and whether the colour
+    channels are stored as half floats."""
     import OpenEXR
 
     try:
@@ -489,8 +490,8 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
     if len(shapes) != 1 or len(next(iter(shapes))) != 2:
         listed = ", ".join("x".join(map(str, shape[::-1])) for shape in sorted(shapes))
         raise ImageShapeError(f"{path}: EXR colour channels differ in size ({listed}); subsampled channels are not supported")
-    header["envlight:half"] = all(np.asarray(p).dtype == np.float16 for p in planes)
-    return np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1), header
+    half = all(np.asarray(p).dtype == np.float16 for p in planes)
+    return np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1), header, half
 
 
 def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndarray:
@@ -612,7 +613,7 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
 CLIPPED_VALUE_ATTRIBUTE = "envlight:clipped_value"
 
 
-def with_merge_saturation(panorama: Panorama, header: dict[str, Any]) -> Panorama:
+def with_merge_saturation(panorama: Panorama, header: dict[str, Any], *, half: bool = False) -> Panorama:
     """A merged bracket's saturation, from its EXR header (``envlight hdr``'s attributes).
 
     ``envlight hdr`` gives a pixel clipped in every frame the value ``clipped_value`` (per
@@ -621,7 +622,7 @@ def with_merge_saturation(panorama: Panorama, header: dict[str, Any]) -> Panoram
     ≥ 0.999 × its clipped value, or at the half-float maximum it was clamped to) and
     ``Panorama.clipped_value`` (the largest channel's value) when any pixel is, and
     ``made_by``. A pseudo-HDR (whose clipped pixels are not at one value) only gets
-    ``made_by``; other EXRs are returned as they are.
+    ``made_by``; other EXRs are returned as they are. ``half``: the file stores half floats.
     """
     mode = header.get("envlight:hdr_mode")
     if mode in ("bracket", "pseudo"):
@@ -635,7 +636,7 @@ def with_merge_saturation(panorama: Panorama, header: dict[str, Any]) -> Panoram
         return panorama
     if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
         return panorama
-    if header.get("envlight:half"):
+    if half:  # --half output clamped the clipped value to the largest half float
         values = [min(v, HALF_MAX) for v in values]
     levels = np.float32(0.999) * np.asarray(values, dtype=np.float32)
     pixels = panorama.pixels
