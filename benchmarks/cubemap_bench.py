@@ -141,6 +141,7 @@ def clear_py360_caches() -> int:
 
 
 def in_process(paths: dict[int, Path], repeats: int, samples: int) -> list[dict]:
+    import cv2
     import py360convert
 
     from envlight import cubemap as cm
@@ -171,16 +172,14 @@ def in_process(paths: dict[int, Path], repeats: int, samples: int) -> list[dict]
                 return py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
 
             calls["p360_cold"] = p360_cold
-            import cv2
-
-            maps = cm.face_maps(size, width, width // 2)  # the floor: one bilinear gather per texel, maps ready, no filter
-
-            def floor(pano=pano, maps=maps):
-                return [cv2.remap(pano, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP) for u, v in maps]
-
-            calls["floor"] = floor
             calls["p360_warm"] = lambda size=size, pano=pano: py360convert.e2c(pano, face_w=size, mode="bilinear", cube_format="dict")
             if divisor == 4:  # interleaved, so load changes hit all alike
+                maps = cm.face_maps(size, width, width // 2)  # the floor: one bilinear gather per texel, maps ready, no filter
+
+                def floor(pano=pano, maps=maps):
+                    return [cv2.remap(pano, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP) for u, v in maps]
+
+                calls["floor"] = floor
                 timings: dict[str, list[float]] = {k: [] for k in calls}
                 for _ in range(repeats):
                     for key, fn in calls.items():
