@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from synthetic import SyntheticLight, render_lights, textured_background
 
 from envlight import io
-from envlight.ambient import sh_basis, sh_irradiance, sh_project
+from envlight.ambient import sh_basis, sh_project
 from envlight.effects import (
     EffectsParams,
     apply_effects,
@@ -328,8 +328,9 @@ def test_energy_is_kept_whatever_is_folded_or_merged(seed, count, step):
 
 
 def _model(directions, irradiance, gains, sh, normals):
-    lobes = np.maximum(normals @ directions.T, 0.0)
-    return lobes @ (gains[:, None] * irradiance) + sh_irradiance(sh, normals)
+    """The evaluator's irradiance of the rig with the lights scaled by ``gains``."""
+    lights = [{"direction": list(d), "irradiance": list(g * e)} for d, e, g in zip(directions, irradiance, gains)]
+    return rig_irradiance({"lights": lights, "ambient": {"sh": sh}}, normals)
 
 
 @settings(max_examples=30, deadline=None)
