@@ -33,7 +33,7 @@ from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     FRAME,
     column_azimuths,
-    cone_window,
+    cone_cosines,
     direction_to_azimuth_elevation,
     direction_to_pixel,
     row_elevations,
@@ -504,13 +504,7 @@ def surround_luminance(luma: np.ndarray, labels: np.ndarray, light: Light) -> fl
     h, w = labels.shape
     radius = np.radians(max(light.angular_radius_deg, 0.5))
     outer = min(4.0 * radius, np.pi)
-    d = np.asarray(light.direction)
-    rows, cols = cone_window(d, outer, h, w)  # only the pixels the outer ring can reach
-    rows_el = row_elevations(h)[rows]
-    az = column_azimuths(w)[cols]
-    # cos of the angle to d, separably: cosθ_v (sinφ dx − cosφ dz) + sinθ_v dy
-    horizontal = np.sin(az) * d[0] - np.cos(az) * d[2]
-    cosine = np.cos(rows_el)[:, None] * horizontal[None, :] + (np.sin(rows_el) * d[1])[:, None]
+    rows, cols, cosine = cone_cosines(np.asarray(light.direction), outer, h, w)  # the pixels the outer ring can reach
     window = np.ix_(rows, cols)
     ring = (cosine < np.cos(2 * radius)) & (cosine > np.cos(outer)) & (labels[window] != light.label)
     if not ring.any():

@@ -57,11 +57,9 @@ from envlight.evaluate import (
 from envlight.frame import (
     angular_distance_deg,
     as_radiance,
-    column_azimuths,
-    cone_window,
+    cone_cosines,
     direction_to_azimuth_elevation,
     direction_to_pixel,
-    row_elevations,
     row_solid_angles,
 )
 
@@ -260,13 +258,9 @@ def effective_radius_deg(pixels: np.ndarray, direction: np.ndarray, radius_deg: 
     pixel_deg = 180.0 / h
     radius = max(float(radius_deg), 1.5 * pixel_deg)
     outer = 1.5 * radius + 1.0
-    rows, cols = cone_window(direction, math.radians(outer), h, w)
+    rows, cols, cosine = cone_cosines(direction, math.radians(outer), h, w)
     if rows.size == 0:
         return float(radius_deg)
-    el = row_elevations(h)[rows][:, None]
-    az = column_azimuths(w)[cols][None, :]
-    cos_el = np.cos(el)
-    cosine = (np.sin(az) * direction[0] - np.cos(az) * direction[2]) * cos_el + np.sin(el) * direction[1]
     # angles compared and ordered through their cosines (arccos is decreasing): one arccos
     luma = (np.asarray(pixels[np.ix_(rows, cols)], dtype=np.float32) @ LUMA_REC709.astype(np.float32)).astype(np.float64)
     cos_inner, cos_outer = math.cos(math.radians(radius)), math.cos(math.radians(outer))

@@ -167,6 +167,19 @@ def direction_grid(height: int, width: int, dtype: type = np.float32) -> np.ndar
     return grid
 
 
+def cone_cosines(direction: np.ndarray, angle: float, height: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`cone_window` of unit ``direction`` and ``angle`` radians, and the cosine of the
+    angle between ``direction`` and every pixel centre of that window, ``(len(rows),
+    len(cols))`` float64, computed separably: ``cos θ_v (sin φ_u d_x − cos φ_u d_z) +
+    sin θ_v d_y`` (the envlight-v1 pixel direction of :func:`pixel_to_direction`)."""
+    d = np.asarray(direction, dtype=np.float64)
+    rows, cols = cone_window(d, angle, height, width)
+    elevation = row_elevations(height)[rows]
+    azimuth = column_azimuths(width)[cols]
+    horizontal = np.sin(azimuth) * d[0] - np.cos(azimuth) * d[2]
+    return rows, cols, np.cos(elevation)[:, None] * horizontal[None, :] + (np.sin(elevation) * d[1])[:, None]
+
+
 def angular_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle in degrees between directions ``a`` and ``b`` (``(..., 3)``, any length > 0).
 
