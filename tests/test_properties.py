@@ -400,6 +400,10 @@ def test_cone_window_holds_every_pixel_of_the_cone(h, azimuth, elevation, angle)
     window = np.zeros((h, w), dtype=bool)
     window[np.ix_(rows, cols)] = True
     assert not (inside & ~window).any()
+    # cone_cosines: the same window, and the cosine to each of its pixel directions
+    rows2, cols2, cosine = frame.cone_cosines(direction, angle, h, w)
+    assert np.array_equal(rows2, rows) and np.array_equal(cols2, cols)
+    np.testing.assert_allclose(cosine, (frame.direction_grid(h, w, dtype=np.float64) @ direction)[np.ix_(rows, cols)], atol=1e-12)
 
 
 @SETTINGS
