@@ -1,7 +1,7 @@
 """Benchmark ``envlight.hdr``: bracket-merge accuracy on the corpus, the pseudo-HDR's limits,
 and the time per merge at 2K/4K/8K.
 
-Run: ``python benchmarks/hdr_bench.py [--part accuracy|calibrate|cliplevel|prior|pseudo|timing|all] [--repeat 3]
+Run: ``python benchmarks/hdr_bench.py [--part accuracy|calibrate|cliplevel|prior|limits|pseudo|timing|all] [--repeat 3]
 [--sizes 2048,4096,8192] [--quality 90]``
 
 Accuracy: every corpus HDR is the truth. Brackets −4…+4 EV and −8…+2 EV (2 EV steps) are
@@ -30,6 +30,11 @@ level) against the same merge handed to detection with ``clip_level`` = the clip
 (so detect's LDR clip priors apply), when any pixel is clipped, once with the LDR region
 growth that a clip level selects and once with detect's HDR growth kept — a measurement for
 a possible change in detect, not what ``envlight detect merged.exr`` does.
+
+Limits: for the lights clipped in every frame of the −8…+2 EV merges, the gain their clipped
+pixels need against what the unclipped pixels around them show, and two ways of guessing it
+without metadata (the sun step's sky model at the light's own elevation; inverse shading of
+the unlit surfaces) — trials that measure why envlight does neither.
 
 Pseudo: the EV 0 frame alone (mid-grey, JPEG) vs its pseudo-HDR (thesis defaults and sRGB)
 vs the real −8…+2 bracket: peak/median luminance ratio and rig error.
@@ -199,6 +204,28 @@ def cliplevel(quality: int) -> None:
     print(f"| **cases ≤ 0.08** | | | | {counts} |")
 
 
+def merged_cases(quality: int, job: DetectJob):
+    """Every −8…+2 EV case (8 scenes × 2 base exposures): ``(label, truth × scale, truth
+    irradiance, merge, analysis image, detect result, lights.json)``, detected with ``job``
+    on the merge as ``envlight detect merged.exr`` reads it."""
+    for name in NAMES:
+        truth = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
+        truth_e = brute_force_irradiance(downsample_truth(truth), NORMALS)
+        for base, scale in (("mid-grey", hdr.mid_grey_scale(truth)), ("unit", 1.0)):
+            frames, times = hdr.simulate_bracket(truth, BRACKETS["-8..+2"], scale=scale, jpeg_quality=quality)
+            merged = hdr.merge_bracket(frames, times)
+            image, result, document = detect_panorama(hdr.bracket_panorama(merged), job)
+            yield f"{name} {base}", truth * np.float32(scale), truth_e, merged, image, result, document
+
+
+def scaled_rig_error(document: dict, factors: dict[int, float], truth_e: np.ndarray) -> float:
+    """Rig error of ``document`` with light ``i``'s irradiance multiplied by ``factors[i]``."""
+    rig = {**document, "lights": [dict(light) for light in document["lights"]]}
+    for index, factor in factors.items():
+        rig["lights"][index]["irradiance"] = [c * factor for c in rig["lights"][index]["irradiance"]]
+    return relative_rmse(rig_irradiance(rig, NORMALS), truth_e)
+
+
 def prior(quality: int) -> None:
     """A trial, not what envlight does: each light's clipped core (its pixels clipped in every
     frame of a −8…+2 EV merge) scaled by a constant gain, optionally only where the ring from
@@ -210,47 +237,163 @@ def prior(quality: int) -> None:
     from envlight.frame import row_solid_angles
 
     gains, surrounds = (5.0, 10.0, 20.0, 40.0), (None, 0.1, 0.01)
-    job = dataclasses.replace(JOB, rig="full")
     print(f"\n### Constant gain on the clipped cores of −8…+2 EV merges (JPEG q{quality}, trial)\n")
     cases = []
-    for name in NAMES:
-        truth = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
-        truth_e = brute_force_irradiance(downsample_truth(truth), NORMALS)
-        for base, scale in (("mid-grey", hdr.mid_grey_scale(truth)), ("unit", 1.0)):
-            frames, times = hdr.simulate_bracket(truth, BRACKETS["-8..+2"], scale=scale, jpeg_quality=quality)
-            merged = hdr.merge_bracket(frames, times)
-            image, result, document = detect_panorama(hdr.bracket_panorama(merged), job)
-            h, w = image.shape[:2]
-            clipped = cv2.resize(merged.clipped.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
-            luma = luminance(image)
-            energy = luma * row_solid_angles(h, w)[:, None]
-            level = float(max(merged.clipped_value))
-            lights = []
-            for index, light in enumerate(result.lights):
-                region = result.labels == light.label
-                core, total = float((energy * clipped)[region].sum()), float(energy[region].sum())
-                ring = surround_luminance(luma, result.labels, light)
-                lights.append((index, core, total, 0.0 if ring is None else ring / level))
-            true_energy = luminance(cv2.resize(truth * np.float32(scale), (w, h), interpolation=cv2.INTER_AREA)) * row_solid_angles(h, w)[:, None]
-            core_energy = float(np.sum(energy * clipped))
-            needed = float(np.sum(true_energy * clipped)) / core_energy if core_energy > 0 else 1.0
-            cases.append((f"{name} {base}", document, lights, truth_e, needed))
+    for label, truth, truth_e, merged, image, result, document in merged_cases(quality, dataclasses.replace(JOB, rig="full")):
+        h, w = image.shape[:2]
+        clipped = cv2.resize(merged.clipped.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA)
+        luma = luminance(image)
+        energy = luma * row_solid_angles(h, w)[:, None]
+        level = float(max(merged.clipped_value))
+        lights = []
+        for index, light in enumerate(result.lights):
+            region = result.labels == light.label
+            core, total = float((energy * clipped)[region].sum()), float(energy[region].sum())
+            ring = surround_luminance(luma, result.labels, light)
+            lights.append((index, core, total, 0.0 if ring is None else ring / level))
+        true_energy = luminance(cv2.resize(truth, (w, h), interpolation=cv2.INTER_AREA)) * row_solid_angles(h, w)[:, None]
+        core_energy = float(np.sum(energy * clipped))
+        needed = float(np.sum(true_energy * clipped)) / core_energy if core_energy > 0 else 1.0
+        cases.append((label, document, lights, truth_e, needed))
     print("| gain | surround test | " + " | ".join(c[0] for c in cases) + " | mean | cases ≤ 0.08 |")
     print("|---|---|" + "---|" * (len(cases) + 2))
     for gain in (1.0, *gains):
         for surround in ((None,) if gain == 1.0 else surrounds):
             errors = []
             for _, document, lights, truth_e, _ in cases:
-                rig = {**document, "lights": [dict(light) for light in document["lights"]]}
-                for index, core, total, dark in lights:
-                    if core > 0.0 and total > 0.0 and (surround is None or dark < surround):
-                        factor = (total + (gain - 1.0) * core) / total
-                        rig["lights"][index]["irradiance"] = [c * factor for c in rig["lights"][index]["irradiance"]]
-                errors.append(relative_rmse(rig_irradiance(rig, NORMALS), truth_e))
+                factors = {index: (total + (gain - 1.0) * core) / total for index, core, total, dark in lights
+                           if core > 0.0 and total > 0.0 and (surround is None or dark < surround)}
+                errors.append(scaled_rig_error(document, factors, truth_e))
             label = "–" if surround is None else f"< {surround} × clipped value"
             print(f"| {gain:g} | {label} | " + " | ".join(f"{e:.3f}" for e in errors) +
                   f" | {statistics.mean(errors):.3f} | {sum(e <= 0.08 for e in errors)} |", flush=True)
     print("| gain the truth needs | (clipped pixels: truth ÷ merge) | " + " | ".join(f"{c[4]:.1f}" for c in cases) + " | | |")
+
+
+def ranks(values: list[float]) -> np.ndarray:
+    return np.argsort(np.argsort(np.asarray(values))).astype(np.float64)
+
+
+def spearman(a: list[float], b: list[float]) -> float:
+    """Spearman's rank correlation (Spearman 1904): Pearson's r of the ranks, in [−1, 1]."""
+    return float(np.corrcoef(ranks(a), ranks(b))[0, 1])
+
+
+def limits(quality: int) -> None:
+    """What the pixels around a light clipped in every frame say about its energy — trials, not
+    what envlight does. (1) Each clipped core (8-connected, full resolution) holding ≥ 0.2 % of
+    the truth's energy: the gain it needs (truth ÷ merge over its pixels) against what can be
+    observed — its size, elevation, and the mean merged luminance of the 1-pixel rings around
+    it over the clipped value — with Spearman's rank correlations. (2) Without place and time:
+    the sun step's sky-model energy (geometric mean of the clipped and clear-sky bounds) at
+    the light's own elevation, for the most irradiant clipped light above the horizon or for
+    all of them. (3) Inverse shading: surfaces assumed Lambertian with one albedo and normals
+    from their direction (floor up below −20°, walls facing the camera within ±20°), the
+    gains of the three most irradiant clipped lights (1–100, log grid) chosen to minimise the
+    mean absolute log residual of the unclipped, unlit pixels against albedo × irradiance.
+    (4) The observable that correlates best (ring 1) as a leave-one-scene-out regression of
+    the log gain, applied to the merged map's cores, against the gains each core needs —
+    scored on the map itself (brute force), the best any rig detected on it could do."""
+    import itertools
+
+    from envlight.frame import direction_grid, row_elevations, row_solid_angles
+    from envlight.sun import ineichen_perez, sky_horizontal_irradiance
+
+    cores, cases, maps = [], [], []
+    for label, truth, truth_e, merged, image, result, document in merged_cases(quality, dataclasses.replace(JOB, rig="full")):
+        level = float(max(merged.clipped_value))
+        h, w = merged.clipped.shape
+        omega = row_solid_angles(h, w)[:, None]
+        merge_y, truth_y = merged.radiance @ LUMA, truth @ LUMA
+        count, components, _, centroids = cv2.connectedComponentsWithStats(merged.clipped.astype(np.uint8), connectivity=8)
+        found = []  # every core: (its label, ring 1, gain needed, share)
+        for k in range(1, count):
+            core = components == k
+            share = float((truth_y * omega)[core].sum() / (truth_y * omega).sum())
+            rings, inside = [], core
+            for d in range(1, 4):
+                grown = cv2.dilate(core.astype(np.uint8), np.ones((2 * d + 1, 2 * d + 1), np.uint8)).astype(bool)
+                rings.append(float(merge_y[grown & ~inside].mean()) / level)
+                inside = grown
+            gain = float((truth_y * omega)[core].sum() / (merge_y * omega)[core].sum())
+            found.append((k, rings[0], gain, share))
+            if share >= 0.002:
+                cores.append((label, int(core.sum()), 90.0 - 180.0 * (centroids[k][1] + 0.5) / h, share, gain, rings))
+        maps.append((label, merged.radiance, truth_e, components, found))
+        # (2) the sky model at each clipped light's own elevation
+        ah, aw = image.shape[:2]
+        clipped_lights = sorted((i for i, light in enumerate(result.lights) if light.clipped_fraction > 0),
+                                key=lambda i: -result.lights[i].irradiance_luminance)
+        sky_factors = {}
+        for i in clipped_lights:
+            light = result.lights[i]
+            _, dni, dhi = ineichen_perez(90.0 - light.elevation_deg)
+            sky = float(np.dot(sky_horizontal_irradiance(image, result.labels == light.label), LUMA))
+            if light.elevation_deg > 0.0 and dhi > 0.0:
+                sky_factors[i] = max(float(np.sqrt(light.irradiance_luminance * dni / dhi * sky)) / light.irradiance_luminance, 1.0)
+        first = next(iter(sky_factors), None)  # the most irradiant clipped light above the horizon
+        brightest = {} if first is None else {first: sky_factors[first]}
+        # (3) inverse shading
+        elevation = np.degrees(row_elevations(ah))[:, None] * np.ones((1, aw))
+        normals = -direction_grid(ah, aw).astype(np.float64)[ah // 2]
+        normals[:, 1] = 0.0
+        normals = np.concatenate([normals / np.linalg.norm(normals, axis=1, keepdims=True), [[0.0, 1.0, 0.0]]])
+        which = np.where(elevation < -20.0, aw, np.arange(aw)[None, :])
+        small_clip = cv2.resize(merged.clipped.astype(np.float32), (aw, ah), interpolation=cv2.INTER_AREA)
+        image_y = image.astype(np.float64) @ LUMA
+        use = (result.labels == 0) & (small_clip == 0) & (elevation < 20.0) & (image_y > 0)
+        log_y, pixel_normal = np.log(image_y[use]), which[use]
+        base_e = brute_force_irradiance(image, normals) @ LUMA
+        fitted = clipped_lights[:3]
+        parts = [float(np.dot(document["lights"][i]["irradiance"], LUMA)) * np.maximum(normals @ np.asarray(document["lights"][i]["direction"]), 0.0)
+                 for i in fitted]
+        best = (np.inf, ())
+        for gains in itertools.product(np.geomspace(1.0, 100.0, 21), repeat=len(fitted)):
+            residual = log_y - np.log(np.maximum((base_e + sum((g - 1.0) * p for g, p in zip(gains, parts)))[pixel_normal], 1e-12))
+            best = min(best, (float(np.mean(np.abs(residual - np.median(residual)))), gains))
+        errors = [scaled_rig_error(document, {}, truth_e), scaled_rig_error(document, brightest, truth_e),
+                  scaled_rig_error(document, sky_factors, truth_e), scaled_rig_error(document, dict(zip(fitted, best[1])), truth_e)]
+        cases.append((label, errors, ", ".join(f"{g:.1f}" for g in best[1]) or "–"))
+    print(f"\n### Clipped cores of −8…+2 EV merges: the gain they need and what is observable (JPEG q{quality})\n")
+    print("| case | core px | elevation ° | share of truth energy | gain needed | ring 1 / 2 / 3 ÷ clipped value |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for label, size, elevation, share, gain, rings in cores:
+        print(f"| {label} | {size} | {elevation:.1f} | {share:.3f} | {gain:.1f} | " + " / ".join(f"{r:.3f}" for r in rings) + " |")
+    gains = [np.log(c[4]) for c in cores]
+    print(f"\n{len(cores)} cores; gains needed {min(c[4] for c in cores):.1f}–{max(c[4] for c in cores):.1f}; Spearman ρ of the gain with: "
+          f"size {spearman(gains, [c[1] for c in cores]):+.2f}, elevation {spearman(gains, [c[2] for c in cores]):+.2f}, "
+          + ", ".join(f"ring {d + 1} {spearman(gains, [c[5][d] for c in cores]):+.2f}" for d in range(3)))
+    # (4) the best observable as a predictor: log gain = a + b log ring 1, fitted (weights √share, cores with
+    # share ≥ 0.2 %) on the other scenes' cores and applied to every core of the held-out scene's merged map
+    print(f"\n### Map error with the clipped cores scaled (brute force on the merged map, JPEG q{quality})\n")
+    print("| case | as merged | gain from ring 1, leave-one-scene-out fit (a, b) | the gain each core needs |")
+    print("| --- | --- | --- | --- |")
+    columns = ([], [], [])
+    for label, radiance, truth_e, components, found in maps:
+        scene = label.split()[0]
+        train = [(ring, gain, share) for other, _, _, _, cs in maps if other.split()[0] != scene for _, ring, gain, share in cs if share >= 0.002]
+        weight = np.sqrt([t[2] for t in train])
+        design = np.stack([np.ones(len(train)), np.log([t[0] for t in train])], axis=1)
+        a, b = np.linalg.lstsq(design * weight[:, None], np.log([t[1] for t in train]) * weight, rcond=None)[0]
+        errors = []
+        for rule in ("none", "ring", "needed"):
+            scaled = radiance.copy()
+            for k, ring, gain, _ in found:
+                scaled[components == k] *= {"none": 1.0, "ring": max(1.0, float(np.exp(a + b * np.log(max(ring, 1e-3))))), "needed": gain}[rule]
+            errors.append(relative_rmse(brute_force_irradiance(downsample_truth(scaled), NORMALS), truth_e))
+        for column, error in zip(columns, errors):
+            column.append(error)
+        print(f"| {label} | {errors[0]:.3f} | {errors[1]:.3f} ({a:.2f}, {b:.2f}) | {errors[2]:.3f} |")
+    print("| **mean** | " + " | ".join(f"**{statistics.mean(c):.3f}**" for c in columns) + " |")
+    print("| **cases ≤ 0.08** | " + " | ".join(str(sum(e <= 0.08 for e in c)) for c in columns) + " |")
+    print(f"\n### Rig error with the clipped lights' energy guessed without metadata (full rig, JPEG q{quality})\n")
+    print("| case | as detected | sky model, brightest clipped light | sky model, every clipped light above the horizon | inverse shading | its gains |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for label, errors, gains_text in cases:
+        print(f"| {label} | " + " | ".join(f"{e:.3f}" for e in errors) + f" | {gains_text} |")
+    columns = list(zip(*(c[1] for c in cases)))
+    print("| **mean** | " + " | ".join(f"**{statistics.mean(c):.3f}**" for c in columns) + " | |")
+    print("| **cases ≤ 0.08** | " + " | ".join(str(sum(e <= 0.08 for e in c)) for c in columns) + " | |")
 
 
 def pseudo(quality: int) -> None:
@@ -317,7 +460,7 @@ def merge_calls(frames: list[np.ndarray], times: np.ndarray, response: np.ndarra
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=["accuracy", "calibrate", "cliplevel", "prior", "pseudo", "timing", "all"], default="all")
+    parser.add_argument("--part", choices=["accuracy", "calibrate", "cliplevel", "prior", "limits", "pseudo", "timing", "all"], default="all")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--sizes", default="2048,4096,8192")
     parser.add_argument("--quality", type=int, default=90)
@@ -331,6 +474,8 @@ def main() -> None:
         cliplevel(args.quality)
     if args.part in ("prior", "all"):
         prior(args.quality)
+    if args.part in ("limits", "all"):
+        limits(args.quality)
     if args.part in ("pseudo", "all"):
         pseudo(args.quality)
     if args.part in ("timing", "all"):
