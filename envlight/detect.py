@@ -212,6 +212,18 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return rgb.astype(dtype, copy=False) @ LUMA_REC709.astype(dtype)
 
 
+#: A pixel is at the clip level when its brightest channel reaches this share of it (8-bit
+#: decoding and float rounding leave clipped values a hair below the level itself).
+CLIP_TOLERANCE = np.float32(0.999)
+
+
+def at_clip_level(pixels: np.ndarray, clip_level: float) -> np.ndarray:
+    """``(H, W) float32`` 1 where the brightest channel of ``pixels`` ``(H, W, 3)`` is at least
+    ``CLIP_TOLERANCE × clip_level`` (a saturated pixel), else 0."""
+    brightest = np.maximum(np.maximum(pixels[..., 0], pixels[..., 1]), pixels[..., 2])  # 14x faster than max(axis=2)
+    return (brightest >= np.float32(clip_level) * CLIP_TOLERANCE).astype(np.float32)
+
+
 def contrast(f: np.ndarray, alpha: float, beta: float, saturate: float | None = None) -> np.ndarray:
     """Contrast adjustment ``g = α f + β`` (thesis eq 4.2), clipped to [0, saturate] if given.
 
@@ -649,7 +661,7 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     grow = params.grow if params.grow is not None else (params.threshold if clip_level is not None else HDR_GROW)
     candidates, records = _find_regions(luma, n, params, grow)
     if clipped is None and clip_level is not None:
-        clipped = (np.maximum(np.maximum(image[..., 0], image[..., 1]), image[..., 2]) >= np.float32(clip_level) * np.float32(0.999)).astype(np.float32)
+        clipped = at_clip_level(image, clip_level)
     count = int(candidates.max()) if candidates.size else 0
     lights = light_properties(image, luma, candidates, count, clipped=clipped, cct_method=None)  # CCT of the kept ones below
     if clip_level is not None and params.clip_gain > 1.0:
@@ -707,8 +719,7 @@ def analysis_image(
     if clipped is not None and (width is None or width >= w):
         return pixels, clipped  # already reduced by the loader (io.read_panorama max_width)
     if clipped is None and clip_level is not None:
-        brightest = np.maximum(np.maximum(pixels[..., 0], pixels[..., 1]), pixels[..., 2])  # 14x faster than max(axis=2)
-        clipped = (brightest >= np.float32(clip_level) * np.float32(0.999)).astype(np.float32)
+        clipped = at_clip_level(pixels, clip_level)
     if width is None or width >= w:
         return pixels, clipped
     target = (max(int(width), 1), max(int(round(h * width / w)), 1))

@@ -206,7 +206,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     and adds world directions when a heading is known."""
     import numpy as np
 
-    from envlight.detect import analysis_image, detect
+    from envlight.detect import analysis_image, at_clip_level, detect
     from envlight.metadata import PhotoMetadata, place_in_canvas
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
@@ -221,7 +221,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
         planes = panorama.pixels
         at_clip = panorama.clipped  # a merged bracket's (full size: a crop is read unreduced)
         if at_clip is None and clip_level is not None:
-            at_clip = (np.max(planes, axis=2) >= np.float32(clip_level) * np.float32(0.999)).astype(np.float32)
+            at_clip = at_clip_level(planes, clip_level)
         if at_clip is not None:
             planes = np.concatenate([planes, at_clip[:, :, None]], axis=2)
         canvas, valid = place_in_canvas(planes, metadata.crop, max_width=job.analysis_width)

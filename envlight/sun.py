@@ -400,13 +400,13 @@ def _clipped_sun_light(image: np.ndarray, labels: np.ndarray, direction: np.ndar
     """A light made of the clipped pixels within :data:`CLIPPED_SUN_RADIUS_DEG` of a predicted
     sun whose pixel is clipped but belongs to no kept light (e.g. beyond ``max_lights``), or None.
     Its properties are those of :func:`envlight.detect.light_properties` on that disc."""
-    from envlight.detect import light_properties, luminance
+    from envlight.detect import at_clip_level, light_properties, luminance
     from envlight.frame import direction_grid, direction_to_pixel
 
     h, w = labels.shape
     u, v = direction_to_pixel(direction, w, h)
     row, col = min(max(int(round(float(v))), 0), h - 1), int(round(float(u))) % w
-    at_clip = np.max(image, axis=2) >= np.float32(clip_level) * np.float32(0.999)
+    at_clip = at_clip_level(image, clip_level) > 0.0
     if not at_clip[row, col] or labels[row, col] != 0 or (valid is not None and not valid[row, col]):
         return None
     near = direction_grid(h, w) @ np.asarray(direction, dtype=np.float32) >= np.float32(math.cos(math.radians(CLIPPED_SUN_RADIUS_DEG)))
