@@ -32,6 +32,7 @@ from envlight.cct import CCTResult, correlated_colour_temperature
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     FRAME,
+    area_downsample,
     column_azimuths,
     cone_cosines,
     direction_to_azimuth_elevation,
@@ -713,8 +714,6 @@ def analysis_image(
     one. ``width=None`` or ≥ the input width keeps full size; a ``clipped`` map given with
     such an image is passed through.
     """
-    import cv2
-
     h, w = pixels.shape[:2]
     if clipped is not None and (width is None or width >= w):
         return pixels, clipped  # already reduced by the loader (io.read_panorama max_width)
@@ -722,10 +721,7 @@ def analysis_image(
         clipped = at_clip_level(pixels, clip_level)
     if width is None or width >= w:
         return pixels, clipped
-    target = (max(int(width), 1), max(int(round(h * width / w)), 1))
-    small = cv2.resize(pixels, target, interpolation=cv2.INTER_AREA)
+    small = np.ascontiguousarray(area_downsample(pixels, width), dtype=np.float32)
     if small.ndim == 2:
         small = small[:, :, None]
-    if clipped is not None:
-        clipped = cv2.resize(clipped, target, interpolation=cv2.INTER_AREA)
-    return np.ascontiguousarray(small, dtype=np.float32), clipped
+    return small, None if clipped is None else area_downsample(clipped, width)

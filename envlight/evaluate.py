@@ -51,13 +51,10 @@ def fibonacci_normals(count: int) -> np.ndarray:
 
 def downsample_truth(truth: np.ndarray, width: int = TRUTH_WIDTH) -> np.ndarray:
     """Area-downsample an ``(H, W, 3)`` panorama to ``width`` columns (energy preserved)."""
-    import cv2
+    from envlight.frame import area_downsample
 
-    h, w = truth.shape[:2]
-    if w <= width:
-        return np.asarray(truth, dtype=np.float32)
-    target = (width, max(1, int(round(h * width / w))))
-    return cv2.resize(np.asarray(truth, dtype=np.float32), target, interpolation=cv2.INTER_AREA)
+    truth = np.asarray(truth, dtype=np.float32)
+    return truth if truth.shape[1] <= width else area_downsample(truth, width)
 
 
 #: Pixels summed in float32 at a time by :func:`brute_force_irradiance` (block sums are

@@ -45,6 +45,25 @@ def as_radiance(pixels: np.ndarray, name: str = "pixels") -> np.ndarray:
     return pixels
 
 
+def area_size(height: int, width: int, columns: int) -> tuple[int, int]:
+    """``(columns, rows)`` — OpenCV's size order — of an ``height × width`` image
+    area-downsampled to ``columns`` (at least 1) with its aspect kept (rows rounded, ≥ 1)."""
+    columns = max(int(columns), 1)
+    return columns, max(1, int(round(height * columns / width)))
+
+
+def area_downsample(array: np.ndarray, columns: int) -> np.ndarray:
+    """``array`` ``(H, W)`` or ``(H, W, C)`` (float) area-averaged (``cv2.INTER_AREA``) to
+    :func:`area_size`: each output pixel the mean of the input it covers, so a region's
+    ``Σ L Ω`` (irradiance) and the mean are kept. The channel axis is kept (also C = 1)."""
+    import cv2
+
+    h, w = array.shape[:2]
+    size = area_size(h, w, columns)
+    small = cv2.resize(array, size, interpolation=cv2.INTER_AREA)
+    return small.reshape(size[1], size[0], *array.shape[2:])
+
+
 def pixel_to_azimuth_elevation(
     u: np.ndarray | float, v: np.ndarray | float, width: int, height: int
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -391,12 +391,10 @@ def read_panorama(
 def _area_downsampled(panorama: Panorama, width: int) -> Panorama:
     """``panorama`` area-downsampled to ``width`` columns (2:1 rows kept), its saturation
     map with it (each pixel's clipped fraction)."""
-    cv2 = _cv2()
-    h, w = panorama.pixels.shape[:2]
-    target = (width, max(1, int(round(h * width / w))))
-    small = cv2.resize(panorama.pixels, target, interpolation=cv2.INTER_AREA).reshape(target[1], target[0], 3)
-    clipped = None if panorama.clipped is None else cv2.resize(panorama.clipped, target, interpolation=cv2.INTER_AREA)
-    return dataclasses.replace(panorama, pixels=np.ascontiguousarray(small), clipped=clipped)
+    from envlight.frame import area_downsample
+
+    clipped = None if panorama.clipped is None else area_downsample(panorama.clipped, width)
+    return dataclasses.replace(panorama, pixels=area_downsample(panorama.pixels, width), clipped=clipped)
 
 
 #: Rows of the decoded image linearised at a time by :func:`_to_small_panorama` (rounded
@@ -417,10 +415,12 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     test). ``bgr``: ``raw`` is in OpenCV's channel order (or grey), reversed only once small
     (an 8K BGR→RGB pass cost 0.18 s).
     """
+    from envlight.frame import area_size
+    from envlight.transfer import srgb_decode_table
+
     cv2 = _cv2()
     h, w = raw.shape[:2]
-    target = (width, max(1, int(round(h * width / w))))
-    from envlight.transfer import srgb_decode_table
+    target = area_size(h, w, width)
 
     top = np.iinfo(raw.dtype).max
     table = srgb_decode_table(8 if raw.dtype == np.uint8 else 16, linearise=linearise)
