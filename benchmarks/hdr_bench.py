@@ -33,8 +33,13 @@ a possible change in detect, not what ``envlight detect merged.exr`` does.
 
 Limits: for the lights clipped in every frame of the −8…+2 EV merges, the gain their clipped
 pixels need against what the unclipped pixels around them show, and two ways of guessing it
-without metadata (the sun step's sky model at the light's own elevation; inverse shading of
-the unlit surfaces) — trials that measure why envlight does neither.
+without metadata (a rule on the brightness of the ring around the core, fitted leave one
+scene out and scored on the merged map beside the true gains; the sun step's sky model at
+the light's own elevation; inverse shading of the unlit surfaces) — trials that measure why
+envlight does none of them.
+
+Prior: the same merges with every light's clipped core scaled by a constant gain (5–40×,
+with or without detect's dark-surround test), and the gain each case would need.
 
 Pseudo: the EV 0 frame alone (mid-grey, JPEG) vs its pseudo-HDR (thesis defaults and sRGB)
 vs the real −8…+2 bracket: peak/median luminance ratio and rig error.
@@ -270,13 +275,12 @@ def prior(quality: int) -> None:
     print("| gain the truth needs | (clipped pixels: truth ÷ merge) | " + " | ".join(f"{c[4]:.1f}" for c in cases) + " | | |")
 
 
-def ranks(values: list[float]) -> np.ndarray:
-    return np.argsort(np.argsort(np.asarray(values))).astype(np.float64)
-
-
 def spearman(a: list[float], b: list[float]) -> float:
-    """Spearman's rank correlation (Spearman 1904): Pearson's r of the ranks, in [−1, 1]."""
-    return float(np.corrcoef(ranks(a), ranks(b))[0, 1])
+    """Spearman's rank correlation (Spearman 1904): Pearson's r of the ranks, ties given
+    their average rank (``scipy.stats.rankdata``), in [−1, 1]."""
+    from scipy.stats import rankdata
+
+    return float(np.corrcoef(rankdata(a), rankdata(b))[0, 1])
 
 
 def limits(quality: int) -> None:
@@ -297,7 +301,7 @@ def limits(quality: int) -> None:
     import itertools
 
     from envlight.frame import direction_grid, row_elevations, row_solid_angles
-    from envlight.sun import ineichen_perez, sky_horizontal_irradiance
+    from envlight.sun import sky_horizontal_irradiance, sky_model_irradiance
 
     cores, cases, maps = [], [], []
     for label, truth, truth_e, merged, image, result, document in merged_cases(quality, dataclasses.replace(JOB, rig="full")):
@@ -307,9 +311,10 @@ def limits(quality: int) -> None:
         merge_y, truth_y = merged.radiance @ LUMA, truth @ LUMA
         count, components, _, centroids = cv2.connectedComponentsWithStats(merged.clipped.astype(np.uint8), connectivity=8)
         found = []  # every core: (its label, ring 1, gain needed, share)
+        truth_energy, elevations = float((truth_y * omega).sum()), np.degrees(row_elevations(h))
         for k in range(1, count):
             core = components == k
-            share = float((truth_y * omega)[core].sum() / (truth_y * omega).sum())
+            share = float((truth_y * omega)[core].sum()) / truth_energy
             rings, inside = [], core
             for d in range(1, 4):
                 grown = cv2.dilate(core.astype(np.uint8), np.ones((2 * d + 1, 2 * d + 1), np.uint8)).astype(bool)
@@ -318,7 +323,7 @@ def limits(quality: int) -> None:
             gain = float((truth_y * omega)[core].sum() / (merge_y * omega)[core].sum())
             found.append((k, rings[0], gain, share))
             if share >= 0.002:
-                cores.append((label, int(core.sum()), 90.0 - 180.0 * (centroids[k][1] + 0.5) / h, share, gain, rings))
+                cores.append((label, int(core.sum()), float(np.interp(centroids[k][1], np.arange(h), elevations)), share, gain, rings))
         maps.append((label, merged.radiance, truth_e, components, found))
         # (2) the sky model at each clipped light's own elevation
         ah, aw = image.shape[:2]
@@ -327,10 +332,12 @@ def limits(quality: int) -> None:
         sky_factors = {}
         for i in clipped_lights:
             light = result.lights[i]
-            _, dni, dhi = ineichen_perez(90.0 - light.elevation_deg)
+            if light.elevation_deg <= 0.0:
+                continue
             sky = float(np.dot(sky_horizontal_irradiance(image, result.labels == light.label), LUMA))
-            if light.elevation_deg > 0.0 and dhi > 0.0:
-                sky_factors[i] = max(float(np.sqrt(light.irradiance_luminance * dni / dhi * sky)) / light.irradiance_luminance, 1.0)
+            energy = sky_model_irradiance(light.irradiance_luminance, 90.0 - light.elevation_deg, sky)[0]
+            if energy is not None:
+                sky_factors[i] = max(energy / light.irradiance_luminance, 1.0)
         first = next(iter(sky_factors), None)  # the most irradiant clipped light above the horizon
         brightest = {} if first is None else {first: sky_factors[first]}
         # (3) inverse shading

@@ -14,7 +14,10 @@ irradiance) raw-clipped vs sky-model vs truth, and the diffuse-irradiance error
 without metadata. With pvlib's ``spa.py`` importable (``--pvlib DIR``), also the solar
 position differences of both built-in algorithms against SPA on random dates.
 
-    python benchmarks/sun_accuracy.py [--out DIR] [--rig adaptive|full] [--pvlib DIR]
+    python benchmarks/sun_accuracy.py [--out DIR] [--rig adaptive|full] [--pvlib DIR] [--brackets]
+
+``--brackets``: only tagged −8…+2 EV brackets of the sunny scenes merged by ``envlight hdr``,
+detected with and without the metadata the merge carried (docs/sun.md, "Merged brackets").
 """
 
 from __future__ import annotations

@@ -311,6 +311,22 @@ def sky_horizontal_irradiance(image: np.ndarray, exclude: np.ndarray, valid: np.
     return total
 
 
+def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0,
+                         linke_turbidity: float = 3.0, estimate: str = "geometric-mean") -> tuple[float | None, float | None, float, float]:
+    """A clipped sun's irradiance from its two bounds (step 3 of :func:`apply_sun`): the
+    clipped measurement ``lower`` and the clear-sky value ``E_clear = (DNI/DHI)(z) · E_sky,h``
+    (Ineichen & Perez 2002, :func:`ineichen_perez`, times the sky's measured diffuse
+    horizontal luminance irradiance ``sky_y``). ``estimate`` "geometric-mean":
+    ``sqrt(lower · E_clear)``; "clear-sky": ``E_clear``. Domain: ``lower``, ``sky_y`` ≥ 0 in
+    the panorama's units, zenith in degrees. Returns ``(estimate, E_clear, DNI, DHI)``; the
+    first two None when DHI or ``sky_y`` is 0 (no clear-sky ratio to scale)."""
+    _, dni, dhi = ineichen_perez(zenith_deg, altitude_m=altitude_m, linke_turbidity=linke_turbidity)
+    if not (dhi > 0.0 and sky_y > 0.0):
+        return None, None, dni, dhi
+    upper = dni / dhi * sky_y
+    return (math.sqrt(max(lower, 0.0) * upper) if estimate == "geometric-mean" else upper), upper, dni, dhi
+
+
 # --------------------------------------------------------------------------- the sun step
 
 DIRECTION_CHOICES = ("predicted", "detected")
@@ -444,7 +460,8 @@ def apply_sun(
        elevation is within ``tolerance_deg`` of the sun's; the heading is then estimated
        from it (``heading_source: "sun"``). A sun below the horizon, or no light near it
        (overcast, hidden), gives no sun.
-    3. Clipped sun (LDR, ``clipped_fraction ≥ min_clipped_fraction``): its true irradiance
+    3. Clipped sun (LDR: ``clipped_fraction ≥ min_clipped_fraction``; ``merged``: any pixel
+       clipped in every frame): its true irradiance
        lies between two bounds. Lower: the clipped measurement ``E_clip`` (clipping only
        removes energy). Upper: the clear-sky value ``E_clear = (DNI/DHI)_clear(z) · E_sky,h``
        — the Ineichen–Perez direct/diffuse ratio at the sun's zenith (haze and cloud only
@@ -453,7 +470,7 @@ def apply_sun(
        ``sqrt(E_clip · E_clear)`` (``estimate="geometric-mean"``: the value whose worst-case
        factor error over the interval is smallest, ``sqrt(E_clear/E_clip)``) or ``E_clear``
        (``"clear-sky"``), in the sun region's chromaticity, used only if above ``E_clip``
-       (``irradiance_source: "sky-model"``).
+       (``irradiance_source: "sky-model"``; :func:`sky_model_irradiance`).
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
     ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``
@@ -534,19 +551,18 @@ def apply_sun(
     record["irradiance_source"] = str(getattr(sun, "irradiance_source", "measured"))  # "clip-prior" from detect
     lower_bound = sun.clipped_fraction > 0.0 if merged else sun.clipped_fraction >= params.min_clipped_fraction
     if clip_level is not None and lower_bound:
-        _, dni, dhi = ineichen_perez(position.zenith_deg, altitude_m=metadata.altitude_m or 0.0, linke_turbidity=params.linke_turbidity)
         sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
-        sky_y = float(np.dot(sky, LUMA_REC709))
+        lower = sun.irradiance_luminance
+        energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)),
+                                                       altitude_m=metadata.altitude_m or 0.0, linke_turbidity=params.linke_turbidity,
+                                                       estimate=params.estimate)
         colour = np.asarray(sun.color_rgb, dtype=np.float64)
         colour_y = float(np.dot(colour, LUMA_REC709))
         record["sky_model"] = {
             "model": "ineichen-perez-2002", "dni_w_m2": _round(dni, 5), "dhi_w_m2": _round(dhi, 5),
             "sky_horizontal_irradiance": [_round(float(c)) for c in sky],
         }
-        if dhi > 0.0 and sky_y > 0.0 and colour_y > 0.0:
-            upper = dni / dhi * sky_y
-            lower = sun.irradiance_luminance
-            energy = math.sqrt(max(lower, 0.0) * upper) if params.estimate == "geometric-mean" else upper
+        if energy is not None and upper is not None and colour_y > 0.0:
             record["sky_model"].update(dni_over_dhi=_round(dni / dhi, 5), clear_sky_irradiance=_round(upper), clipped_irradiance=_round(lower))
             if energy > sun.irradiance_luminance:
                 changes["irradiance"] = tuple(float(c) for c in colour / colour_y * energy)
