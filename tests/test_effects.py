@@ -7,15 +7,16 @@ import math
 
 import numpy as np
 import pytest
-from conftest import CORPUS, CORPUS_NAMES
-from hypothesis import given, settings
+from conftest import CORPUS, CORPUS_NAMES, RTOL, rtol
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from synthetic import SyntheticLight, render_lights, textured_background
 
 from envlight import io
-from envlight.ambient import sh_basis, sh_project
+from envlight.ambient import SH_BAND_FACTORS, sh_basis, sh_project
 from envlight.effects import (
     EffectsParams,
+    Scorer,
     apply_effects,
     decide_effects,
     effective_radius_deg,
@@ -269,12 +270,18 @@ def test_far_apart_lights_never_merge():
     assert decide_effects(document, image, EffectsParams(max_step_increase=1.0, max_total_increase=1.0)).block["merges"] == []
 
 
-def test_scoring_prepared_ahead_is_used_only_for_its_own_pixels():
+def test_scoring_prepared_ahead_is_used_only_for_its_own_pixels(monkeypatch):
     # jobs.detect_panorama prepares the truth beside detection; the result must not depend on
     # it, and a truth prepared from other pixels (or other params) must be ignored.
     image, document = _weak_lamp_scene()
+    prepared = prepare_scoring(image)
+    built: list[int] = []
+    monkeypatch.setattr(Scorer, "__init__", lambda self, *a, _init=Scorer.__init__, **k: (built.append(1), _init(self, *a, **k))[1])
     fresh = decide_effects(document, image)
-    same = decide_effects(document, image, scoring=prepare_scoring(image))
+    without = len(built)
+    same = decide_effects(document, image, scoring=prepared)
+    assert len(built) - without == without - 1  # the prepared truth is used, not built again
+    monkeypatch.undo()
     assert same.block == fresh.block and same.lights == fresh.lights
     other = prepare_scoring(np.roll(image, 40, axis=1) * np.float32(3.0))
     assert decide_effects(document, image, scoring=other).block == fresh.block
@@ -353,12 +360,23 @@ def test_fit_keeps_gains_in_range_and_rejects_non_finite_input():
     directions = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
     irradiance = np.ones((2, 3))
     truth = _model(directions, irradiance, np.array([10.0, 0.01]), np.zeros((9, 3)), normals)
-    gains, _ = fit_rig(directions, irradiance, normals, truth, (0.25, 4.0))
+    gains, sh = fit_rig(directions, irradiance, normals, truth, (0.25, 4.0))
     assert gains[0] == 4.0 and 0.25 <= gains[1] <= 4.0  # the 10x light at its bound, the other re-solved within
     # the bounded fit is no worse than the measured rig (gains 1, its best SH)
     e = lambda g, c: float(np.sum((_model(directions, irradiance, g, c, normals) - truth) ** 2))  # noqa: E731
     _, sh_at_one = fit_rig(directions, irradiance, normals, truth, (1.0, 1.0))
-    assert e(gains, fit_rig(directions, irradiance, normals, truth)[1]) <= e(np.ones(2), sh_at_one) + 1e-9
+    assert e(gains, sh) <= e(np.ones(2), sh_at_one) * (1.0 + RTOL)
+    # an independent bounded least squares (scipy's lsq_linear, BVLS) on the same linear model
+    from scipy.optimize import lsq_linear
+
+    basis = sh_basis(normals) * SH_BAND_FACTORS
+    columns = [np.kron(np.eye(3)[:, [c]], basis) for c in range(3)]  # the SH of channel c
+    lobes = [np.concatenate([np.maximum(normals @ d, 0.0) * irradiance[k, c] for c in range(3)]) for k, d in enumerate(directions)]
+    design = np.hstack([*columns, np.stack(lobes, axis=1)])
+    bounds = ([-np.inf] * 27 + [0.25, 0.25], [np.inf] * 27 + [4.0, 4.0])
+    reference = lsq_linear(design, truth.T.reshape(-1), bounds=bounds, method="bvls").x[27:]
+    # lsq_linear stops at its own tolerance: 1e3 × the float64 tolerance
+    np.testing.assert_allclose(gains, reference, rtol=rtol(np.float64) * 1e3)
     for bad in (np.nan, np.inf):
         with pytest.raises(ParameterError):
             fit_rig(directions, irradiance, normals, np.where(truth > 0, bad, truth))
@@ -384,6 +402,12 @@ def test_the_fit_runs_on_hdr_only_and_never_raises_the_error(tmp_path):
     assert "fitted" in doc["effects"]["direct_lights"]["reason"]
     full = _detect(tmp_path, image, rig="full")
     assert full["effects"]["fit"]["applied"] is False and full["lights"][0]["irradiance_source"] == "measured"
+    assert light["irradiance_measured"] == full["lights"][0]["irradiance"]  # what the region measured, kept
+    # scored independently of the fit's own grid (1000 normals, the full-size image), the fit still helps
+    normals = fibonacci_normals(1000)
+    truth = brute_force_irradiance(image, normals)
+    unfitted = apply_effects(full, image, EffectsParams(fit=False))
+    assert relative_rmse(rig_irradiance(doc, normals), truth) < relative_rmse(rig_irradiance(unfitted, normals), truth)
     # the shadow decision uses the measured energy, on which its thresholds were set
     assert doc["effects"]["shadows"]["key_share"] == full["effects"]["shadows"]["key_share"]
     photo = tmp_path / "photo.png"
@@ -413,6 +437,7 @@ def test_fold_into_sh_is_the_projection_of_a_delta():
 @settings(max_examples=25, deadline=None)
 @given(azimuth=st.floats(-180, 180), elevation=st.floats(-80, 80), apart=st.floats(0.5, 30.0),
        weights=st.tuples(st.floats(0.01, 10.0), st.floats(0.01, 10.0)))
+@example(azimuth=10.0, elevation=20.0, apart=30.0, weights=(1.0, 2.0))  # far enough apart that the SH must change
 def test_merge_keeps_the_pairs_order_two_irradiance(azimuth, elevation, apart, weights):
     # The rig's irradiance E(n) = Σ E_k max(0, n·d_k) + SH, least-squares projected on the 9
     # order-2 basis functions over 2000 Fibonacci normals: the same before and after the merge
@@ -436,8 +461,12 @@ def test_merge_keeps_the_pairs_order_two_irradiance(azimuth, elevation, apart, w
     after = rig_irradiance({"lights": [merged], "ambient": {"sh": new_sh}}, normals)
     basis = sh_basis(normals)
     low = np.linalg.lstsq(basis, before, rcond=None)[0]
-    np.testing.assert_allclose(np.linalg.lstsq(basis, after, rcond=None)[0], low, atol=2e-3 * float(np.abs(low).max()))
+    tolerance = 2e-3 * float(np.abs(low).max())
+    np.testing.assert_allclose(np.linalg.lstsq(basis, after, rcond=None)[0], low, atol=tolerance)
     np.testing.assert_allclose(new_sh[0], sh[0], rtol=1e-12)  # c_0: the energy, unchanged
+    if (apart, weights) == (30.0, (1.0, 2.0)):  # the @example: the merged light with the SH unchanged fails here
+        unchanged = rig_irradiance({"lights": [merged], "ambient": {"sh": sh}}, normals)
+        assert np.abs(np.linalg.lstsq(basis, unchanged, rcond=None)[0] - low).max() > tolerance
 
 
 def test_penumbra_ratio_values():
