@@ -169,7 +169,8 @@ def main() -> None:
               f"{', '.join(modes[n] for n in ('city', 'courtyard', 'forest', 'sunrise', 'sunset'))} |")
 
 
-#: A grid the adaptive step never sees (it fits and decides on 400 turned normals at 256 columns).
+#: A grid the adaptive step never sees (it decides on 400 turned normals at 256 columns and
+#: fits on the same normals at ``fit_truth_width`` = 512 columns).
 HELD_OUT = EvalParams(normals=2000, truth_width=1024)
 
 
@@ -179,8 +180,9 @@ def held_out_truths(scenes: list) -> list:
 
 
 def holdout_table(scenes: list) -> None:
-    """Both rigs scored on :data:`HELD_OUT`, and the held-out ratio for three widths of the
-    fit's own truth (``EffectsParams.fit_truth_width``)."""
+    """Both rigs scored on :data:`HELD_OUT`, and the adaptive ÷ full ratio of summed errors
+    (on the decisions' grid and held out) for three widths of the fit's own truth
+    (``EffectsParams.fit_truth_width``) and with the fit off."""
     held = held_out_truths(scenes)
     print()
     print("| scene | diffuse err full (1000 n, 256 px) | adaptive | full (2000 n, 1024 px) | adaptive | fit gains |")
@@ -193,17 +195,19 @@ def holdout_table(scenes: list) -> None:
         print(f"| {name} | " + " | ".join(f"{e:.4f}" for e in row) + f" | {gains} |")
     print(f"| **ratio of sums** | | {sums[1] / sums[0]:.3f} | | {sums[3] / sums[2]:.3f} | |")
     print()
-    print("| fit_truth_width | adaptive ÷ full, held out | sunrise adaptive, held out |")
-    print("|---|---|---|")
-    for width in (256, 512, 1024):
-        params = EffectsParams(fit_truth_width=width)
-        full_sum = adaptive_sum = sunrise = 0.0
-        for (name, panorama, full, _, _, _), dense in zip(scenes, held):
-            error = score_rig(apply_effects(full, panorama.pixels, params), dense).irradiance_rmse_si
-            full_sum += score_rig(full, dense).irradiance_rmse_si
-            adaptive_sum += error
-            sunrise = error if name == "sunrise" else sunrise
-        print(f"| {width} | {adaptive_sum / full_sum:.3f} | {sunrise:.4f} |")
+    print("| fit | lights | adaptive ÷ full (1000 n, 256 px) | held out (2000 n, 1024 px) | sunrise adaptive, held out |")
+    print("|---|---|---|---|---|")
+    full_sums = sums[0], sums[2]
+    for label, params in (("fit_truth_width 256", EffectsParams(fit_truth_width=256)), ("fit_truth_width 512 (default)", EffectsParams()),
+                          ("fit_truth_width 1024", EffectsParams(fit_truth_width=1024)), ("off (fit=False)", EffectsParams(fit=False))):
+        count, adaptive_sums, sunrise = 0, np.zeros(2), 0.0
+        for (name, panorama, full, _, reference, _), dense in zip(scenes, held):
+            rig = apply_effects(full, panorama.pixels, params)
+            count += len(rig["lights"])
+            errors = [score_rig(rig, ref).irradiance_rmse_si for ref in (reference, dense)]
+            adaptive_sums += errors
+            sunrise = errors[1] if name == "sunrise" else sunrise
+        print(f"| {label} | {count} | {adaptive_sums[0] / full_sums[0]:.3f} | {adaptive_sums[1] / full_sums[1]:.3f} | {sunrise:.4f} |")
 
 
 def next_step_table(scenes: list, step: float) -> None:
