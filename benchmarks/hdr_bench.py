@@ -277,10 +277,17 @@ def prior(quality: int) -> None:
 
 def spearman(a: list[float], b: list[float]) -> float:
     """Spearman's rank correlation (Spearman 1904): Pearson's r of the ranks, ties given
-    their average rank (``scipy.stats.rankdata``), in [−1, 1]."""
-    from scipy.stats import rankdata
+    their average rank, in [−1, 1]."""
 
-    return float(np.corrcoef(rankdata(a), rankdata(b))[0, 1])
+    def ranks(values: list[float]) -> np.ndarray:
+        values = np.asarray(values, dtype=np.float64)
+        rank = np.empty(values.size)
+        rank[np.argsort(values, kind="stable")] = np.arange(values.size)
+        for value in np.unique(values):
+            rank[values == value] = rank[values == value].mean()
+        return rank
+
+    return float(np.corrcoef(ranks(a), ranks(b))[0, 1])
 
 
 def limits(quality: int) -> None:

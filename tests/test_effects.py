@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import CORPUS, CORPUS_NAMES, RTOL, rtol
+from conftest import CORPUS, CORPUS_NAMES, RTOL
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from synthetic import SyntheticLight, render_lights, textured_background
 
 from envlight import io
-from envlight.ambient import SH_BAND_FACTORS, sh_basis, sh_project
+from envlight.ambient import sh_basis, sh_project
 from envlight.effects import (
     EffectsParams,
     Scorer,
@@ -366,17 +366,6 @@ def test_fit_keeps_gains_in_range_and_rejects_non_finite_input():
     e = lambda g, c: float(np.sum((_model(directions, irradiance, g, c, normals) - truth) ** 2))  # noqa: E731
     _, sh_at_one = fit_rig(directions, irradiance, normals, truth, (1.0, 1.0))
     assert e(gains, sh) <= e(np.ones(2), sh_at_one) * (1.0 + RTOL)
-    # an independent bounded least squares (scipy's lsq_linear, BVLS) on the same linear model
-    from scipy.optimize import lsq_linear
-
-    basis = sh_basis(normals) * SH_BAND_FACTORS
-    columns = [np.kron(np.eye(3)[:, [c]], basis) for c in range(3)]  # the SH of channel c
-    lobes = [np.concatenate([np.maximum(normals @ d, 0.0) * irradiance[k, c] for c in range(3)]) for k, d in enumerate(directions)]
-    design = np.hstack([*columns, np.stack(lobes, axis=1)])
-    bounds = ([-np.inf] * 27 + [0.25, 0.25], [np.inf] * 27 + [4.0, 4.0])
-    reference = lsq_linear(design, truth.T.reshape(-1), bounds=bounds, method="bvls").x[27:]
-    # lsq_linear stops at its own tolerance: 1e3 × the float64 tolerance
-    np.testing.assert_allclose(gains, reference, rtol=rtol(np.float64) * 1e3)
     for bad in (np.nan, np.inf):
         with pytest.raises(ParameterError):
             fit_rig(directions, irradiance, normals, np.where(truth > 0, bad, truth))
