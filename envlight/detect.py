@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,9 +42,13 @@ from envlight.frame import (
     row_solid_angles,
 )
 
+if TYPE_CHECKING:
+    from envlight.recover import RecoverParams
+
 LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
 SIZE_MEASURES = ("solid_angle", "bbox")
 LARGE_REGION_POLICIES = ("split", "ambient")
+RECOVER_METHODS = ("prior", "clip-gain", "none")
 #: The thesis's quoted contrast numbers (§4.3, eq 4.2), read as 8-bit input levels.
 THESIS_LEVELS = (220.0, 255.0)
 
@@ -79,7 +84,11 @@ class DetectParams:
         few directional lights, which is what a renderer can shade), "ambient" (thesis)
         leaves it to the SH. Regions larger than ``split_max`` of the sphere (a sky) are
         always ambient.
-    clip_gain, clip_surround: LDR only — a clipped light whose surroundings are darker
+    recover: LDR only — how the energy clipped off lights is estimated (:data:`RECOVER_METHODS`):
+        "prior" (default), the cue-based prior of :mod:`envlight.recover` applied to the
+        clipped blobs before detection; "clip-gain", the lamp rule of ``clip_gain`` /
+        ``clip_surround`` below; "none", the clipped measure (a lower bound) as is.
+    clip_gain, clip_surround: with ``recover="clip-gain"``: a clipped light whose surroundings are darker
         than ``clip_surround`` × the clip level is a lamp, far brighter than the sensor
         could record; its irradiance is scaled by ``clip_gain`` (1 disables; see
         :func:`expand_clipped_lights` and docs/detect.md for the measured effect).
@@ -103,6 +112,7 @@ class DetectParams:
     split_max: float = 0.125
     clip_gain: float = 10.0
     clip_surround: float = 0.1
+    recover: str = "prior"
     thesis: bool = False
 
     def __post_init__(self) -> None:
@@ -125,6 +135,7 @@ class DetectParams:
         check_range("split_max", self.split_max, 0.0, 1.0)
         check_range("clip_gain", self.clip_gain, 1.0)
         check_range("clip_surround", self.clip_surround, 0.0, 1.0)
+        check_choice("recover", self.recover, RECOVER_METHODS)
 
     @classmethod
     def for_thesis(cls, **overrides: object) -> DetectParams:
@@ -133,7 +144,7 @@ class DetectParams:
         alpha, beta = thesis_contrast_coefficients()
         values: dict[str, object] = dict(
             alpha=alpha, beta=beta, saturate=255.0, rounds=1, grow=0.9, size_measure="bbox",
-            cct_method="thesis", large="ambient", clip_gain=1.0, thesis=True,
+            cct_method="thesis", large="ambient", clip_gain=1.0, recover="none", thesis=True,
         )
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
@@ -161,8 +172,15 @@ class Light:
     clipped_fraction: float
     label: int
     #: "measured" (∫ L dω of the pixels) or "clip-prior" (an LDR lamp's clipped energy
-    #: scaled by :func:`expand_clipped_lights`); the sun step may set "sky-model".
+    #: scaled by :func:`expand_clipped_lights`), "estimated" (an LDR light's clipped energy
+    #: estimated by :mod:`envlight.recover`); the sun step may set "sky-model".
     irradiance_source: str = "measured"
+    #: "sun" for a recognised sun, else None.
+    kind: str | None = None
+    #: For an "estimated" light: its luminance irradiance bounds ``(low, high)`` (low = the
+    #: clipped measure) and the cues of the estimate (:class:`envlight.recover.Estimate`).
+    irradiance_range: tuple[float, float] | None = None
+    cues: dict[str, float] | None = None
 
     @property
     def irradiance_luminance(self) -> float:
@@ -197,6 +215,9 @@ class DetectResult:
     stages: Stages
     params: DetectParams
     frame: str = field(default=FRAME)
+    #: the radiance the lights and SH were measured on when it is not the input image: an
+    #: LDR photo with its clipped blobs' estimated energy (:mod:`envlight.recover`), else None.
+    radiance: np.ndarray | None = None
 
 
 # --------------------------------------------------------------------------- stages
@@ -629,7 +650,8 @@ def light_properties(
     return lights
 
 
-def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_level: float | None = None, clipped: np.ndarray | None = None, valid: np.ndarray | None = None) -> DetectResult:
+def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_level: float | None = None, clipped: np.ndarray | None = None,
+           valid: np.ndarray | None = None, recover: RecoverParams | None = None) -> DetectResult:
     """Detect the light sources and ambient light of a panorama.
 
     ``image``: ``(H, W, 3)`` float32, finite, non-negative (as :func:`envlight.io.read_panorama`
@@ -643,6 +665,11 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     light, and the ambient counts them at the known ambient's mean radiance (neither dark
     nor bright; :func:`envlight.metadata.fill_unknown`).
 
+    ``recover``: the :class:`envlight.recover.RecoverParams` of ``params.recover="prior"``
+    (None = defaults): an LDR image's clipped blobs get their estimated energy before the
+    regions are found, and the lights holding them say so (``irradiance_source``
+    "estimated", ``irradiance_range``, ``cues``, ``kind`` "sun").
+
     Lights are ranked by irradiance (largest first); the ambient SH are of the radiance with
     the kept lights' pixels removed, so lights + SH count every pixel exactly once.
     """
@@ -655,17 +682,28 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
         if valid.shape != (h, w):
             raise ParameterError(f"valid must have shape {(h, w)}; got {valid.shape}")
         image = np.where(valid[:, :, None], image, np.float32(0.0))
+    if clipped is None and clip_level is not None:
+        clipped = at_clip_level(image, clip_level)
+    recovered = None
+    if clip_level is not None and params.recover == "prior" and not params.thesis:
+        from envlight.recover import RecoverParams, recover_clipped
+
+        measured_luma = luminance(image)
+        recovered = recover_clipped(image / np.float32(clip_level), clipped, recover or RecoverParams())
+        image = recovered.image * np.float32(clip_level)
     luma = luminance(image)
     scale = 255.0 if params.thesis else 1.0  # the thesis works on the 0–255 encoded scale
     g = contrast(luma * np.float32(scale), params.alpha, params.beta, params.saturate)
     n = normalise(g)
     grow = params.grow if params.grow is not None else (params.threshold if clip_level is not None else HDR_GROW)
     candidates, records = _find_regions(luma, n, params, grow)
-    if clipped is None and clip_level is not None:
-        clipped = at_clip_level(image, clip_level)
     count = int(candidates.max()) if candidates.size else 0
     lights = light_properties(image, luma, candidates, count, clipped=clipped, cct_method=None)  # CCT of the kept ones below
-    if clip_level is not None and params.clip_gain > 1.0:
+    if recovered is not None and recovered.estimates:
+        from envlight.recover import annotate_lights
+
+        lights = annotate_lights(lights, candidates, recovered, measured_luma)
+    if clip_level is not None and params.recover == "clip-gain" and params.clip_gain > 1.0:
         lights = expand_clipped_lights(lights, luma, candidates, clip_level=clip_level, gain=params.clip_gain, surround=params.clip_surround)
     lights.sort(key=lambda light: (-light.irradiance_luminance, light.label))
     kept = [replace(light, cct=correlated_colour_temperature(np.asarray(light.color_rgb), method=params.cct_method)) for light in lights[: params.max_lights]]
@@ -693,7 +731,8 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
         sh=sh_project(ambient_image, weight),
     )
     stages = Stages(luminance=luma, contrast=g, normalised=n, regions=tuple(records))
-    return DetectResult(lights=tuple(kept), ambient=ambient, labels=labels, stages=stages, params=params)
+    radiance = image if recovered is not None and recovered.estimates else None
+    return DetectResult(lights=tuple(kept), ambient=ambient, labels=labels, stages=stages, params=params, radiance=radiance)
 
 
 def _with_label(light: Light, label: int) -> Light:

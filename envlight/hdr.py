@@ -682,8 +682,7 @@ def simulate_bracket(radiance: np.ndarray, evs: Sequence[float], *, scale: float
     Returns (frames ``(H, W, 3) uint8``, times ``2^EV_j`` s), so the merge of the frames
     estimates ``scale · L``.
     """
-    import cv2
-
+    from envlight.capture import jpeg_round_trip
     from envlight.transfer import linear_to_srgb
 
     base = np.asarray(radiance, dtype=np.float32) * np.float32(scale)
@@ -691,7 +690,6 @@ def simulate_bracket(radiance: np.ndarray, evs: Sequence[float], *, scale: float
     for ev in evs:
         codes = np.rint(linear_to_srgb(base * np.float32(2.0**ev)) * np.float32(255.0)).astype(np.uint8)
         if jpeg_quality is not None:
-            ok, data = cv2.imencode(".jpg", codes[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
-            codes = np.ascontiguousarray(cv2.imdecode(data, cv2.IMREAD_COLOR)[:, :, ::-1])
+            codes = jpeg_round_trip(codes, jpeg_quality)
         frames.append(codes)
     return frames, ev_times(evs)

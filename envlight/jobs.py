@@ -48,6 +48,8 @@ class DetectJob:
     rig: str = "adaptive"
     #: envlight.effects.EffectsParams of the adaptive step (None = defaults).
     effects: Any = None
+    #: envlight.recover.RecoverParams of the clipped-light estimate (None = defaults).
+    recover: Any = None
     #: thesis §4.4 order: replace an LDR input by its pseudo-HDR (envlight.hdr) before detection.
     pseudo_hdr: bool = False
     #: the ``--quality`` preset this job was built from (:data:`QUALITY_PRESETS`), or None.
@@ -245,7 +247,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
         if metadata.heading_deg is not None:
             metadata = dataclasses.replace(metadata, heading_deg=(metadata.heading_deg + applied) % 360.0)
         extra["yaw_deg"] = applied
-    result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid)
+    result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid, recover=job.recover)
     document = rig_document(result, reference, extra_params=job.record())
     if reference is not panorama:
         document["input"] = panorama.input_record()
@@ -255,6 +257,8 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     width = int(getattr(reference, "source_width", reference.width))
     height = int(getattr(reference, "source_height", reference.height))
     document = annotate_document(document, sun, metadata, width=width, height=height, extra=extra)
+    if result.radiance is not None:  # the adaptive step decides on the estimated radiance
+        image = result.radiance
     return image, dataclasses.replace(result, lights=sun.lights), document
 
 

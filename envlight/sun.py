@@ -550,9 +550,11 @@ def apply_sun(
     record["direction_source"] = "predicted" if params.direction == "predicted" else "detected"
     record["irradiance_source"] = str(getattr(sun, "irradiance_source", "measured"))  # "clip-prior" from detect
     lower_bound = sun.clipped_fraction > 0.0 if merged else sun.clipped_fraction >= params.min_clipped_fraction
+    lower_bound = lower_bound or sun.irradiance_source == "estimated"  # its energy was estimated from clipped pixels
     if clip_level is not None and lower_bound:
         sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
-        lower = sun.irradiance_luminance
+        prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
+        lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
         energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)),
                                                        altitude_m=metadata.altitude_m or 0.0, linke_turbidity=params.linke_turbidity,
                                                        estimate=params.estimate)
@@ -564,7 +566,10 @@ def apply_sun(
         }
         if energy is not None and upper is not None and colour_y > 0.0:
             record["sky_model"].update(dni_over_dhi=_round(dni / dhi, 5), clear_sky_irradiance=_round(upper), clipped_irradiance=_round(lower))
-            if energy > sun.irradiance_luminance:
+            if prior is not None:  # two estimates of one sun: cross-checked, combined in log space
+                record["cross_check"] = cross_check(prior, sun.irradiance_range, energy)
+                energy = math.sqrt(prior * energy)
+            if energy > sun.irradiance_luminance or prior is not None:
                 changes["irradiance"] = tuple(float(c) for c in colour / colour_y * energy)
                 if hasattr(sun, "irradiance_source"):
                     changes["irradiance_source"] = "sky-model"
@@ -573,6 +578,20 @@ def apply_sun(
     lights[index] = replace(sun, **changes)
     record["status"] = "found"
     return SunResult(tuple(lights), index, "found", position, heading, heading_source, record)
+
+
+def cross_check(prior: float, prior_range: tuple[float, float] | None, sky_model: float) -> dict[str, Any]:
+    """The record comparing a sun's two energy estimates: ``prior`` (luminance irradiance from
+    the image's cues, :mod:`envlight.recover`, with its ``[low, high]`` range) and
+    ``sky_model`` (from place and time, :func:`sky_model_irradiance`). Their ratio, whether
+    the sky model falls inside the prior's range, and the combined value used, the geometric
+    mean ``sqrt(prior · sky_model)`` (equal weights in log space). Domain: both > 0."""
+    low, high = prior_range if prior_range is not None else (prior, prior)
+    return {
+        "prior_irradiance": _round(prior), "prior_range": [_round(low), _round(high)], "sky_model_irradiance": _round(sky_model),
+        "sky_model_over_prior": _round(sky_model / prior, 4) if prior > 0.0 else None,
+        "agree": bool(low <= sky_model <= high), "used": "geometric mean of the two", "irradiance": _round(math.sqrt(prior * sky_model)),
+    }
 
 
 def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *, width: int, height: int, extra: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -243,14 +243,14 @@ def test_clip_prior_scales_isolated_clipped_lamps_only(azimuth, elevation):
     image = np.full((h, w, 3), 0.02, np.float32)  # a dark room ...
     lamp, _ = render_lights([SyntheticLight(azimuth, elevation, 3.0, 3000.0, 50.0)], h, w, background=image)
     ldr = np.clip(lamp, 0, 1)  # ... and a lamp clipped at the sensor's level
-    plain = detect.detect(ldr, DetectParams(clip_gain=1.0), clip_level=1.0)
-    prior = detect.detect(ldr, DetectParams(), clip_level=1.0)
+    plain = detect.detect(ldr, DetectParams(recover="none"), clip_level=1.0)
+    prior = detect.detect(ldr, DetectParams(recover="clip-gain"), clip_level=1.0)
     (a,), (b,) = plain.lights, prior.lights
     assert b.irradiance_source == "clip-prior" and a.irradiance_source == "measured"
     expected = 1 + 9 * b.clipped_fraction
     np.testing.assert_allclose(np.array(b.irradiance) / np.array(a.irradiance), expected, rtol=1e-9)
     bright_room = np.clip(render_lights([SyntheticLight(azimuth, elevation, 3.0, 3000.0, 50.0)], h, w, background=image + 0.5)[0], 0, 1)
-    (c,) = detect.detect(bright_room, DetectParams(), clip_level=1.0).lights
+    (c,) = detect.detect(bright_room, DetectParams(recover="clip-gain"), clip_level=1.0).lights
     assert c.irradiance_source == "measured"  # bright surroundings: no evidence of a lamp
     hdr = detect.detect(lamp, DetectParams())  # HDR input: never scaled
     assert all(light.irradiance_source == "measured" for light in hdr.lights)

@@ -294,7 +294,8 @@ def test_lights_json_matches_the_published_schema(tmp_path, pano_file, capsys):
 
 
 def test_every_irradiance_source_follows_the_schema(tmp_path, capsys):
-    # an LDR lamp in a dark room gets the clip prior; an HDR scene's adaptive rig is fitted
+    # an LDR lamp in a dark room gets an estimate (or, with recover=clip-gain, the clip
+    # prior); an HDR scene's adaptive rig is fitted
     import jsonschema
     from conftest import ROOT
 
@@ -304,13 +305,13 @@ def test_every_irradiance_source_follows_the_schema(tmp_path, capsys):
     io.write_image(tmp_path / "room.png", np.round(np.clip(lamp, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8))
     io.write_exr(tmp_path / "scene.exr", _scene())
     seen = set()
-    for name in ("room.png", "scene.exr"):
-        code, out, err = _run(["-q", "detect", str(tmp_path / name), "-o", str(tmp_path / "o"), "--no-metadata", "--json", "-"], capsys)
+    for out_dir, (name, options) in enumerate((("room.png", []), ("room.png", ["--recover", "clip-gain"]), ("scene.exr", []))):
+        code, out, err = _run(["-q", "detect", str(tmp_path / name), "-o", str(tmp_path / f"o{out_dir}"), "--no-metadata", "--json", "-", *options], capsys)
         assert code == 0, err
         document = json.loads(out)
         jsonschema.validate(document, schema)
         seen |= {light["irradiance_source"] for light in document["lights"]}
-    assert {"clip-prior", "fitted"} <= seen, seen
+    assert {"estimated", "clip-prior", "fitted"} <= seen, seen
 
 
 def test_overlay_circles_each_light_at_its_scaled_position():

@@ -23,6 +23,7 @@ def detect_options(f: Any) -> Any:
         click.option("--size-measure", type=click.Choice(["solid_angle", "bbox"]), help="Eq 4.5 size measure. [default: solid_angle; thesis bbox]"),
         click.option("--large", type=click.Choice(["split", "ambient"]), help="Regions over --size-k: split into lights, or leave to the ambient SH. [default: split; thesis ambient]"),
         click.option("--max-lights", type=click.IntRange(min=0), help="Keep at most N lights, by irradiance. [default: 8]"),
+        click.option("--recover", type=click.Choice(["prior", "clip-gain", "none"]), help="LDR photos: estimate the energy clipped off suns, windows and lamps from what survives (prior), scale isolated lamps by a fixed gain (clip-gain, the former default), or keep the clipped measure (none). [default: prior; none with --thesis]"),
         click.option("--cct", "cct_method", type=click.Choice(["ohno2013", "thesis"]), help="CCT method. [default: ohno2013; thesis: eqs 4.7-4.8]"),
         click.option("--rig", type=click.Choice(["adaptive", "full"]), help="adaptive: only the lights and effects the scene calls for (docs/effects.md); full: every detected light (thesis). [default: adaptive; full with --thesis]"),
         click.option("--quality", type=click.Choice(["fast", "balanced", "best"]), default="balanced", show_default=True, help="Preset trading accuracy for time (docs/accuracy.md): fast = JPEG decoded at reduced size + analysis at 512 px; balanced = analysis at 2048 px; best = full resolution, up to 16 lights, no light folded into the SH, threshold rounds down to 5 × the mean luminance. Explicit options override it."),
@@ -72,7 +73,7 @@ def with_photo_options(job: Any, options: dict[str, Any]) -> Any:
     )
 
 
-PARAM_NAMES = ("alpha", "beta", "threshold", "grow", "rounds", "size_k", "size_measure", "large", "max_lights", "cct_method")
+PARAM_NAMES = ("alpha", "beta", "threshold", "grow", "rounds", "size_k", "size_measure", "large", "max_lights", "recover", "cct_method")
 
 
 def build_job(options: dict[str, Any], *, keep_stages: bool = False, images: bool = True) -> Any:

@@ -1,0 +1,169 @@
+"""Fit the clipped-light energy prior of :mod:`envlight.recover`, held out by scene.
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/clip_prior_fit.py [--cache blobs.npz]``
+
+For each of the 28 real HDRs (``fixtures/corpus`` + ``../shared/corpus-train``) and each
+capture of :data:`envlight.capture.CAPTURES`, the photo's clipped blobs are found with
+:func:`envlight.recover.clipped_blobs` (their cues) and each blob's true gain
+``g = Σ k L Ω / Σ L_photo Ω`` over its pixels is read from the HDR (``k`` the capture's
+exposure). The model of ``log g`` is fitted by weighted least squares (weights: the blob's
+share of the scene's true energy, so that the lights that matter dominate), leave one scene
+out: each scene's blobs are predicted by the model fitted on the other 27.
+
+Prints the held-out error of ``log g`` (energy-weighted RMS, and the share of energy whose
+factor error is within 2×) for: no recovery (g = 1), the constant gain fitted on the other
+scenes, and each model; then the coefficients fitted on all 28 (what ships in
+:data:`envlight.recover.PRIOR`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import numpy as np  # noqa: E402
+
+from envlight import io  # noqa: E402
+from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
+from envlight.detect import LUMA_REC709, at_clip_level, luminance  # noqa: E402
+from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
+from envlight.frame import angular_distance_deg, area_downsample, row_solid_angles  # noqa: E402
+from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs  # noqa: E402
+from photo_bench import SUN_SCENES, scene_paths  # noqa: E402
+
+
+def collect(folder: Path) -> dict[str, np.ndarray]:
+    rows: dict[str, list] = {"scene": [], "capture": [], "x": [], "y": [], "weight": [], "sun": [], "radius": []}
+    for name, path in scene_paths().items():
+        truth = io.read_panorama(path).pixels
+        key, _, _ = dominant_source(truth, EvalParams())
+        for capture, params in CAPTURES.items():
+            file = folder / f"{name}-{capture}.png"
+            io.write_image(file, photograph(truth, params))
+            photo = io.read_panorama(file, max_width=2048)
+            pixels = photo.pixels
+            clipped = photo.clipped if photo.clipped is not None else at_clip_level(pixels, 1.0).astype(np.float32)
+            h, w = clipped.shape
+            exposed = truth * np.float32(exposure_scale(truth, params))
+            if exposed.shape[1] != w:
+                exposed = area_downsample(exposed, w)
+            omega = row_solid_angles(h, w)
+            true_luma = luminance(exposed).astype(np.float64)
+            total_true = float(np.sum(true_luma * omega[:, None]))
+            for blob in clipped_blobs(pixels, clipped):
+                measured = float(np.dot(blob.irradiance, LUMA_REC709))
+                true = float(np.sum(true_luma[blob.rows, blob.cols] * omega[blob.rows]))
+                if not measured > 0.0 or not true > 0.0:
+                    continue
+                rows["scene"].append(name)
+                rows["capture"].append(capture)
+                rows["x"].append(blob.feature_vector())
+                rows["y"].append(np.log(true / measured))
+                rows["weight"].append(true / total_true)
+                near = key is not None and float(angular_distance_deg(np.asarray(blob.direction), key)) <= blob.radius_deg + 3.0
+                rows["sun"].append(bool(near and name in SUN_SCENES))
+                rows["radius"].append(blob.radius_deg)
+        print(f"collected {name}", file=sys.stderr)
+    return {k: np.array(v) for k, v in rows.items()}
+
+
+def fit(x: np.ndarray, y: np.ndarray, weight: np.ndarray, ridge: float = 1e-3) -> np.ndarray:
+    """Weighted ridge least squares of ``y ≈ [1, x] · β`` (the intercept not penalised)."""
+    design = np.hstack([np.ones((x.shape[0], 1)), x])
+    sw = np.sqrt(weight)[:, None]
+    a = design * sw
+    penalty = ridge * np.eye(design.shape[1])
+    penalty[0, 0] = 0.0
+    return np.linalg.solve(a.T @ a + penalty, a.T @ (y * sw[:, 0]))
+
+
+def predict(beta: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return beta[0] + x @ beta[1:]
+
+
+def scores(pred: np.ndarray, y: np.ndarray, weight: np.ndarray) -> tuple[float, float]:
+    err = pred - y
+    rms = float(np.sqrt(np.sum(weight * err**2) / np.sum(weight)))
+    within = float(np.sum(weight * (np.abs(err) <= np.log(2.0))) / np.sum(weight))
+    return rms, within
+
+
+#: Blobs holding at least this share of their scene's true energy are the ones scored.
+MIN_SHARE = 0.01
+
+
+def fitted(data: dict[str, np.ndarray]) -> np.ndarray:
+    """The blobs the prior is fitted on: those it is applied to (measured share at least
+    envlight.recover.MIN_MEASURED_SHARE); smaller glints keep their clipped measure."""
+    return np.exp(data["x"][:, FEATURES.index("log_energy_share")]) >= MIN_MEASURED_SHARE
+
+
+def held_out(data: dict[str, np.ndarray], columns: list[int] | None) -> np.ndarray:
+    """Each scene's blobs predicted by the model fitted on the other scenes' blobs."""
+    pred = np.zeros_like(data["y"])
+    x = data["x"][:, columns] if columns is not None else np.zeros((len(data["y"]), 0))
+    for scene in np.unique(data["scene"]):
+        test = data["scene"] == scene
+        train = ~test & fitted(data)
+        beta = fit(x[train], data["y"][train], data["weight"][train])
+        pred[test] = predict(beta, x[test])
+    return pred
+
+
+def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None) -> Prior:
+    """The prior fitted on every scene but ``exclude``, its sigma the held-out RMS log error
+    (energy-weighted) over the fitted scenes' own leave-one-out predictions."""
+    keep = data["scene"] != exclude if exclude is not None else np.ones(len(data["y"]), dtype=bool)
+    subset = {k: v[keep] for k, v in data.items()}
+    train = fitted(subset)
+    beta = fit(subset["x"][train], subset["y"][train], subset["weight"][train])
+    pred = held_out(subset, list(range(len(FEATURES))))
+    big = subset["weight"] >= MIN_SHARE
+    sigma, _ = scores(pred[big], subset["y"][big], subset["weight"][big])
+    label = "all scenes" if exclude is None else f"all scenes but {exclude}"
+    return Prior(coefficients=tuple(float(b) for b in beta), sigma=sigma, provenance=f"clip_prior_fit.py on {label}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cache", type=Path, help="read the collected blobs from this .npz, or write them there")
+    args = parser.parse_args()
+    if args.cache and args.cache.exists():
+        data = dict(np.load(args.cache))
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            data = collect(Path(tmp))
+        if args.cache:
+            np.savez(args.cache, **data)
+    y, weight = data["y"], data["weight"]
+    big = weight >= MIN_SHARE
+    print(f"{len(y)} blobs from {len(np.unique(data['scene']))} scenes, {int(big.sum())} holding >= {MIN_SHARE:.0%} of their scene's energy "
+          f"({int((big & data['sun']).sum())} of them suns); scored on those, held out by scene")
+    print("| model | held-out RMS log error (energy-weighted) | energy within 2× | suns: RMS | suns: within 2× |")
+    print("|---|---|---|---|---|")
+    sun = big & data["sun"]
+
+    def row(label: str, pred: np.ndarray) -> None:
+        print(f"| {label} | %.3f | %.3f | %.3f | %.3f |" % (scores(pred[big], y[big], weight[big]) + scores(pred[sun], y[sun], weight[sun])))
+
+    row("no recovery (g = 1)", np.zeros_like(y))
+    row("constant gain", held_out(data, None))
+    for i, name in enumerate(FEATURES):
+        row(f"{name} only", held_out(data, [i]))
+    row("all cues (shipped)", held_out(data, list(range(len(FEATURES)))))
+    prior = fit_prior(data)
+    print("fitted on all 28: coefficients (intercept, " + ", ".join(FEATURES) + "), sigma:")
+    print("(" + ", ".join(f"{b:.4g}" for b in prior.coefficients) + f"), sigma={prior.sigma:.3g}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""One photo sphere, real lights: the rig from a single 8-bit capture of each real HDR.
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/photo_bench.py [--captures mean,geometric]
+[--scenes a,b] [--methods sh,today,new,oracle] [--csv out.csv]``
+
+Scenes: the 8 of ``fixtures/corpus`` and the 20 of ``../shared/corpus-train`` (28 real
+HDRs, 1024×512). Each is photographed by :mod:`envlight.capture` under every capture of
+:data:`envlight.capture.CAPTURES` (two meterings × −1/0/+1 EV, and tone-mapped), written as
+a PNG of the JPEG's codes, read back as ``envlight detect`` reads a file, and its rig scored
+against the HDR with ``envlight eval``'s metric (:func:`envlight.evaluate.score_rig`: diffuse
+irradiance over 1000 normals with the SH evaluated analytically, scale-invariant relative
+RMSE; shadow matte MAE; key-light angle).
+
+Methods:
+
+* ``sh``      — an ambient-only rig (``max_lights=0``): the floor any rig must beat;
+* ``today``   — the pipeline before the clipped-light estimate (``recover="clip-gain"``,
+  the lamp rule of docs/detect.md);
+* ``new``     — the default pipeline;
+* ``oracle``  — the default pipeline on the photo with its clipped pixels replaced by the
+  truth's exposed radiance (run as HDR input): what a perfect energy estimate would give.
+
+Whatever ``new`` uses that was fitted from data was fitted on these 28 scenes: its figures
+here are held out only when the constants were fitted leave-one-scene-out
+(``benchmarks/clip_prior_fit.py`` prints those); this table scores the shipped constants.
+
+Prints, per capture, the median (and mean) over scenes of each method's error, the number of
+sun scenes whose strongest light is within 3° of the sun with hard shadows, and with
+``--per-scene`` every row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import numpy as np  # noqa: E402
+
+from envlight import io  # noqa: E402
+from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
+from envlight.detect import DetectParams, at_clip_level  # noqa: E402
+from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_rig  # noqa: E402
+from envlight.jobs import DetectJob, detect_panorama  # noqa: E402
+from envlight.recover import RecoverParams  # noqa: E402
+
+CORPUS = ROOT / "fixtures" / "corpus"
+TRAIN = ROOT.parent / "shared" / "corpus-train"
+#: the sun scenes of the 28 (../shared/corpus-train/README.md)
+SUN_SCENES = ("city", "sunrise", "sunset", "chinese_garden", "hilly_terrain_01", "narrow_moonlit_road", "noon_grass", "aristea_wreck_puresky")
+METHODS = ("sh", "today", "new", "oracle")
+
+
+def load_blobs(path: Path) -> dict[str, np.ndarray]:
+    """clip_prior_fit.py's blob collection, from its cache (collected and cached if missing)."""
+    from clip_prior_fit import collect
+
+    if not path.exists():
+        with tempfile.TemporaryDirectory() as tmp:
+            np.savez(path, **collect(Path(tmp)))
+    return dict(np.load(path))
+
+
+def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str):
+    from clip_prior_fit import fit_prior as fit
+
+    return fit(blobs, exclude=exclude)
+
+
+def scene_paths() -> dict[str, Path]:
+    """The 28 scenes by name: the repository's corpus, then ../shared/corpus-train if present."""
+    paths = {p.stem: p for p in sorted(CORPUS.glob("*.exr"))}
+    paths.update({p.stem: p for p in sorted(TRAIN.glob("*.hdr"))})
+    return paths
+
+
+def job_for(method: str, recover: RecoverParams | None = None) -> DetectJob:
+    if method == "sh":
+        return DetectJob(params=DetectParams(max_lights=0), images=False, read_metadata=False)
+    if method == "today":
+        return DetectJob(params=DetectParams(recover="clip-gain"), images=False, read_metadata=False)
+    return DetectJob(images=False, read_metadata=False, recover=recover)
+
+
+def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.Panorama:
+    """The photo with its clipped pixels at the truth's exposed radiance, as an HDR input."""
+    clipped = at_clip_level(photo.pixels, 1.0)
+    pixels = np.where(clipped[:, :, None], truth * np.float32(scale), photo.pixels).astype(np.float32)
+    return dataclasses.replace(photo, pixels=pixels, kind="hdr", clip_level=None, clipped=None)
+
+
+def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None) -> list[dict[str, object]]:
+    """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
+    prior used on a scene is fitted on the other scenes only."""
+    rows: list[dict[str, object]] = []
+    paths = scene_paths()
+    for name in names:
+        truth = io.read_panorama(paths[name]).pixels
+        reference: TruthReference = prepare_truth(truth, EvalParams())
+        recover = None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=name))
+        for capture in captures:
+            params = CAPTURES[capture]
+            path = folder / f"{name}-{capture}.png"
+            io.write_image(path, photograph(truth, params))
+            photo = io.read_panorama(path)
+            clipped_share = float(np.mean(at_clip_level(photo.pixels, 1.0)))
+            for method in methods:
+                start = time.perf_counter()
+                if method == "oracle":
+                    panorama = oracle_panorama(photo, truth, exposure_scale(truth, params))
+                    _, _, document = detect_panorama(panorama, job_for("new"))
+                else:
+                    _, _, document = detect_panorama(photo, job_for(method, recover))
+                seconds = time.perf_counter() - start
+                score = score_rig(document, reference)
+                shadows = document.get("effects", {}).get("shadows", {}).get("mode")
+                rows.append({
+                    "scene": name, "capture": capture, "method": method, "error": score.irradiance_rmse_si,
+                    "shadow_mae": score.shadow_mae, "key_deg": score.key_light_angle_deg, "lights": len(document["lights"]),
+                    "shadows": shadows, "sun": name in SUN_SCENES, "clipped_share": clipped_share, "seconds": seconds,
+                })
+    return rows
+
+
+def _median(values: list[float]) -> float:
+    return statistics.median(values) if values else float("nan")
+
+
+def report(rows: list[dict[str, object]], captures: list[str], methods: list[str], *, per_scene: bool) -> None:
+    print("| capture | " + " | ".join(f"{m} median (mean)" for m in methods) + " | sun scenes: key ≤ 3° & hard (new) |")
+    print("|---" * (len(methods) + 2) + "|")
+    for capture in captures:
+        cells = []
+        for method in methods:
+            errors = [float(r["error"]) for r in rows if r["capture"] == capture and r["method"] == method and r["error"] is not None]
+            cells.append(f"{_median(errors):.3f} ({statistics.mean(errors):.3f})" if errors else "–")
+        suns = [r for r in rows if r["capture"] == capture and r["method"] == "new" and r["sun"]]
+        good = sum(1 for r in suns if r["key_deg"] is not None and float(r["key_deg"]) <= 3.0 and r["shadows"] == "hard")
+        print(f"| {capture} | " + " | ".join(cells) + f" | {good}/{len(suns)} |")
+    if per_scene:
+        print()
+        print("| scene | capture | clipped | " + " | ".join(methods) + " | key ° (new) | shadows (new) |")
+        print("|---" * (len(methods) + 5) + "|")
+        for scene in dict.fromkeys(r["scene"] for r in rows):
+            for capture in captures:
+                got = {r["method"]: r for r in rows if r["scene"] == scene and r["capture"] == capture}
+                new = got.get("new", {})
+                key = new.get("key_deg")
+                print(f"| {scene} | {capture} | {float(next(iter(got.values()))['clipped_share']):.3f} | "
+                      + " | ".join(f"{float(got[m]['error']):.3f}" if m in got and got[m]['error'] is not None else "–" for m in methods)
+                      + f" | {'–' if key is None else f'{float(key):.1f}'} | {new.get('shadows', '–')} |")
+    new_times = [float(r["seconds"]) for r in rows if r["method"] == "new"]
+    today_times = [float(r["seconds"]) for r in rows if r["method"] == "today"]
+    if new_times and today_times:
+        print(f"\ndetect_panorama median seconds per 1024×512 photo: today {_median(today_times):.3f}, new {_median(new_times):.3f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--captures", default=",".join(CAPTURES))
+    parser.add_argument("--scenes", default="", help="comma-separated scene names (default: all 28)")
+    parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--per-scene", action="store_true")
+    parser.add_argument("--csv", type=Path, help="also write every row to this CSV")
+    parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
+                        help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
+                             "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
+    args = parser.parse_args()
+    blobs = None
+    if args.holdout:
+        blobs = load_blobs(args.holdout)
+    names = [s for s in args.scenes.split(",") if s] or list(scene_paths())
+    captures = [c for c in args.captures.split(",") if c]
+    methods = [m for m in args.methods.split(",") if m]
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = run(names, captures, methods, Path(tmp), blobs=blobs)
+    report(rows, captures, methods, per_scene=args.per_scene)
+    if args.csv:
+        with open(args.csv, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+
+
+if __name__ == "__main__":
+    main()
