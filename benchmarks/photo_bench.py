@@ -13,7 +13,8 @@ RMSE; shadow matte MAE; key-light angle).
 
 Methods:
 
-* ``sh``      — an ambient-only rig (``max_lights=0``): the floor any rig must beat;
+* ``sh``      — an ambient-only rig of the photo as it is (``max_lights=0``, nothing
+  recovered): the floor any rig must beat;
 * ``today``   — the pipeline before the clipped-light estimate (``recover="clip-gain"``,
   the lamp rule of docs/detect.md);
 * ``new``     — the default pipeline;
@@ -88,7 +89,7 @@ def scene_paths() -> dict[str, Path]:
 
 def job_for(method: str, recover: RecoverParams | None = None) -> DetectJob:
     if method == "sh":
-        return DetectJob(params=DetectParams(max_lights=0), images=False, read_metadata=False)
+        return DetectJob(params=DetectParams(max_lights=0, recover="none"), images=False, read_metadata=False)
     if method == "today":
         return DetectJob(params=DetectParams(recover="clip-gain"), images=False, read_metadata=False)
     return DetectJob(images=False, read_metadata=False, recover=recover)
@@ -101,7 +102,8 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
     return dataclasses.replace(photo, pixels=pixels, kind="hdr", clip_level=None, clipped=None)
 
 
-def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None) -> list[dict[str, object]]:
+def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
+        shrink: float = RecoverParams.shrink) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only."""
     rows: list[dict[str, object]] = []
@@ -109,7 +111,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
     for name in names:
         truth = io.read_panorama(paths[name]).pixels
         reference: TruthReference = prepare_truth(truth, EvalParams())
-        recover = None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=name))
+        recover = RecoverParams(shrink=shrink) if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=name), shrink=shrink)
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
@@ -177,6 +179,7 @@ def main() -> None:
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
                         help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
+    parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
     args = parser.parse_args()
     blobs = None
     if args.holdout:
@@ -185,7 +188,7 @@ def main() -> None:
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
     with tempfile.TemporaryDirectory() as tmp:
-        rows = run(names, captures, methods, Path(tmp), blobs=blobs)
+        rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink)
     report(rows, captures, methods, per_scene=args.per_scene)
     if args.csv:
         with open(args.csv, "w", newline="") as handle:

@@ -27,8 +27,8 @@ from envlight.errors import ParameterError, check_choice, check_range
 METERINGS = ("mean", "geometric")
 TONES = ("none", "reinhard")
 
-#: ε of the geometric mean (relative to the image's maximum luminance): keeps black pixels
-#: from sending the log mean to −∞.
+#: ε of the geometric mean (relative to the image's arithmetic mean luminance): keeps black
+#: pixels from sending the log mean to −∞.
 GEOMETRIC_EPSILON = 1e-6
 
 
@@ -81,13 +81,10 @@ def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()
     from envlight.detect import luminance
 
     luma = luminance(np.asarray(radiance, dtype=np.float32)).astype(np.float64)
-    if params.metering == "mean":
-        metered = float(np.mean(luma)) if luma.size else 0.0
-    else:
-        eps = GEOMETRIC_EPSILON * max(float(np.max(luma)) if luma.size else 0.0, 1e-30)
-        metered = float(np.exp(np.mean(np.log(luma + eps)))) if luma.size else 0.0
-    if not (np.isfinite(metered) and metered > 0.0):
+    mean = float(np.mean(luma)) if luma.size else 0.0
+    if not (np.isfinite(mean) and mean > 0.0):
         return 1.0
+    metered = mean if params.metering == "mean" else float(np.exp(np.mean(np.log(luma + GEOMETRIC_EPSILON * mean))))
     return float(2.0**params.ev * params.key / metered)
 
 
@@ -96,7 +93,7 @@ def reinhard_extended(x: np.ndarray, white: float) -> np.ndarray:
     ``t(x) = x (1 + x / w²) / (1 + x)``, with ``t(w) = 1`` at the white point ``w``.
     Domain: ``x`` ≥ 0 (NaN and negatives → 0); range: [0, 1] for ``x`` ≤ ``w``, above 1
     beyond (the sRGB encoding clips)."""
-    x = np.maximum(np.nan_to_num(np.asarray(x, dtype=np.float32), nan=0.0), 0.0)
+    x = np.clip(np.nan_to_num(np.asarray(x, dtype=np.float32), nan=0.0), 0.0, 1e18)  # beyond 1e18: white, no overflow
     w2 = np.float32(white) ** 2
     return x * (1.0 + x / w2) / (1.0 + x)
 

@@ -40,7 +40,6 @@ LOG_FLOOR = 1e-4
 #: Unclipped edge pixels at least this bright (clip level 1) trace an iso-luminance
 #: contour of the blob (:func:`small_circle_centre`); darker ones are an occluding edge.
 CONTOUR_LUMINANCE = 0.5
-CONTOUR_MIN_RADIUS_DEG = 10.0
 #: A blob wider than this (a hemisphere) is the scene itself, not a light: nothing to scale it against.
 MAX_BLOB_SR = 2.0 * math.pi
 #: The prior is fitted on, and applied to, blobs holding at least this share of the photo's
@@ -203,8 +202,8 @@ class Prior:
 #: blobs holding ≥ 1 % of their scene's true energy, energy-weighted least squares;
 #: ``sigma``: the leave-one-scene-out RMS log error of the same fit.
 PRIOR = Prior(
-    coefficients=(-3.127, 1.443, -0.1858, 0.3843, 0.06366, -0.4041, -0.8294, -1.572),
-    sigma=1.34,
+    coefficients=(-2.687, 1.32, -0.191, 0.3738, 0.136, -0.2717, -0.8054, -1.439),
+    sigma=1.36,
     provenance="benchmarks/clip_prior_fit.py, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
 
@@ -217,6 +216,8 @@ class RecoverParams:
 
     method: one of :data:`METHODS` ("none" returns the image unchanged).
     prior: the gain model (:data:`PRIOR`). max_gain: upper bound of a blob's gain, ≥ 1.
+    shrink: subtracted from the predicted log gain (≥ 0): an overestimated light costs the
+        diffuse error more than an underestimated one, so the estimate leans low.
     range_sigmas: the estimate's range is ``[E_clip, E_clip · exp(log g + k σ)]`` with ``k``
         this many sigmas (the low end is always the measured, clipped value).
     sun_min_gain, sun_min_ring, sun_min_elevation_deg: a blob is a sun if its predicted gain
@@ -225,6 +226,9 @@ class RecoverParams:
         room or a gap in foliage) and its core at or above this elevation; only the blob of
         largest estimated energy qualifies, and only if that energy is at least
         ``sun_min_share`` of the scene's estimated total.
+    sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
+        first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
+        surroundings of a lit wall.
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
@@ -233,12 +237,14 @@ class RecoverParams:
 
     method: str = "prior"
     prior: Prior = PRIOR
+    shrink: float = 0.0
     max_gain: float = 1e4
-    range_sigmas: float = 1.0
+    range_sigmas: float = 2.0
     sun_min_gain: float = 3.0
     sun_min_ring: float = 0.25
     sun_min_elevation_deg: float = -3.0
     sun_min_share: float = 0.15
+    sun_min_falloff: float = 0.1
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -246,12 +252,14 @@ class RecoverParams:
     def __post_init__(self) -> None:
         check_choice("method", self.method, METHODS)
         check_range("max_gain", self.max_gain, 1.0, 1e8)
+        check_range("shrink", self.shrink, 0.0, 10.0)
         check_range("range_sigmas", self.range_sigmas, 0.0, 10.0)
         check_range("sun_min_gain", self.sun_min_gain, 1.0)
         check_range("sun_min_ring", self.sun_min_ring, 0.0, 1.0)
         check_range("sun_min_elevation_deg", self.sun_min_elevation_deg, -90.0, 90.0)
         check_range("sun_min_share", self.sun_min_share, 0.0, 1.0)
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
+        check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if len(self.prior.coefficients) != len(FEATURES) + 1:
             raise ParameterError(f"prior.coefficients must have {len(FEATURES) + 1} values; got {len(self.prior.coefficients)}")
@@ -309,7 +317,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
              and b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
     if not blobs:
         return RecoverResult(image=image, estimates=(), owner=owner)
-    gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior), 50.0)), 1.0), params.max_gain) for b in blobs]
+    gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
     measured = [float(np.dot(b.irradiance, LUMA_REC709)) for b in blobs]
     total = sum(m / math.exp(b.cues["log_energy_share"]) for m, b in zip(measured[:1], blobs[:1], strict=True))
     total += sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))
@@ -319,7 +327,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         b = blobs[int(i)]
         ring = math.exp(b.cues["log_ring1"])
         if (gains[i] >= params.sun_min_gain and ring >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
-                and energy[i] >= params.sun_min_share * total):
+                and energy[i] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff):
             sun_index = int(i)
         break  # only the most energetic blob can be the sun
     omega_rows = row_solid_angles(h, w)
@@ -348,13 +356,11 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
 
 
 def sun_centre(blob: Blob) -> tuple[float, float, float]:
-    """Where a sun blob's sun is: the centre of its bright-edge small circle when the blob is
-    at least :data:`CONTOUR_MIN_RADIUS_DEG` wide (a large clipped sky, often cut by the
-    horizon or a building, whose depth centroid drifts away from the sun), else its core
-    (the depth-weighted centroid, closer on compact blobs)."""
-    if blob.contour_direction is not None and blob.radius_deg >= CONTOUR_MIN_RADIUS_DEG:
-        return blob.contour_direction
-    return blob.direction
+    """Where a sun blob's sun is: the centre of the small circle through its bright edge (the
+    aureole's iso-luminance contour; an occluder's dark edge — the horizon, a roof — is left
+    out, so a disc cut by one keeps its centre), else, without enough edge, its core (the
+    depth-weighted centroid)."""
+    return blob.contour_direction if blob.contour_direction is not None else blob.direction
 
 
 def _core_disc(direction: tuple[float, float, float], radius_deg: float, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:

@@ -85,3 +85,47 @@ def render_lights(
             }
         )
     return image, truths
+
+
+def sunny_scene(
+    height: int = 256, width: int = 512, *, sun_azimuth_deg: float = 30.0, sun_elevation_deg: float = 40.0,
+    sun_over_sky: float = 4.0, overcast: bool = False, building: tuple[float, float, float] | None = None,
+    ground_albedo: tuple[float, float] = (0.1, 0.3), seed: int = 0,
+) -> tuple[np.ndarray, dict[str, object]]:
+    """An outdoor HDR panorama with a known sun: a clear sky (Perez-like gradient brighter
+    towards the horizon, plus the circumsolar aureole ``∝ 1 / (θ² + 1°²)`` around the sun),
+    a sun disc of angular radius 0.27° whose irradiance is ``sun_over_sky`` × the sky's
+    diffuse horizontal irradiance, and a textured Lambertian ground (albedo 0.1–0.3) lit by
+    both. ``overcast``: no sun and no aureole, a uniform bright sky. ``building``: (azimuth
+    centre, half width, top elevation) in degrees of a dark block in front of the sky (and
+    the sun). Returns ``(image (H, W, 3) float32, truth)`` with the sun's ``direction`` and
+    its visible ``irradiance`` (luminance, Σ L Ω of the disc's pixels)."""
+    rng = np.random.default_rng(seed)
+    dirs = pixel_to_direction(np.arange(width)[None, :], np.arange(height)[:, None], width, height)
+    sun = azimuth_elevation_to_direction(np.radians(sun_azimuth_deg), np.radians(sun_elevation_deg))
+    el = np.arcsin(np.clip(dirs[..., 1], -1.0, 1.0))
+    theta = np.degrees(np.arccos(np.clip(dirs @ sun, -1.0, 1.0)))
+    sky = 0.5 + 0.7 * np.exp(-np.maximum(el, 0.0) / 0.25)
+    if not overcast:
+        sky = sky + 30.0 / (theta**2 + 1.0) + 2.0 * np.exp(-theta / 10.0)
+    sky_rgb = sky[:, :, None] * np.array([0.75, 0.9, 1.2]) if not overcast else sky[:, :, None] * np.array([1.0, 1.0, 1.0])
+    omega = row_solid_angles(height, width)[:, None]
+    up = el > 0.0
+    sky_y = sky_rgb @ np.array([0.2126, 0.7152, 0.0722])
+    diffuse = float(np.sum(sky_y * omega * np.sin(el) * up))
+    image = np.where(up[:, :, None], sky_rgb, 0.0)
+    disc = (theta <= max(0.27, 0.75 * 360.0 / width)) & up  # the disc covers at least a pixel or so
+    if not overcast and disc.any():
+        radiance = sun_over_sky * diffuse / float(np.sum(omega * disc))
+        image = np.where(disc[:, :, None], radiance * np.array([1.0, 0.97, 0.92]), image)
+    if building is not None:
+        centre, half, top = building
+        az = np.degrees(np.arctan2(dirs[..., 0], -dirs[..., 2]))
+        block = (np.abs((az - centre + 180.0) % 360.0 - 180.0) <= half) & (np.degrees(el) <= top) & up
+        image = np.where(block[:, :, None], np.array([0.05, 0.05, 0.06]) * diffuse / np.pi, image)
+    sun_e = 0.0 if overcast else float(np.sum((image @ np.array([0.2126, 0.7152, 0.0722])) * omega * disc))
+    direct = sun_e * max(float(np.sin(np.radians(sun_elevation_deg))), 0.0)
+    albedo = ground_albedo[0] + (ground_albedo[1] - ground_albedo[0]) * rng.random((height, width))
+    ground = albedo * (direct + diffuse) / np.pi
+    image = np.where(up[:, :, None], image, ground[:, :, None] * np.array([1.0, 0.95, 0.85]))
+    return image.astype(np.float32), {"direction": sun, "irradiance": sun_e}

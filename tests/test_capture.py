@@ -1,0 +1,95 @@
+"""The capture simulation (envlight.capture): metering, exposure compensation, tone curve, JPEG."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+from conftest import rtol
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from synthetic import textured_background
+
+from envlight.capture import CAPTURES, CaptureParams, exposure_scale, photograph, reinhard_extended
+from envlight.detect import luminance
+from envlight.errors import ParameterError
+from envlight.transfer import srgb_to_linear
+
+
+def test_mean_metering_brings_the_pixel_mean_luminance_to_the_key() -> None:
+    image = textured_background(32, 64, level=3.0)
+    for ev in (-1.0, 0.0, 1.0):
+        k = exposure_scale(image, CaptureParams("mean", ev=ev))
+        assert float(np.mean(luminance(image * np.float32(k)), dtype=np.float64)) == pytest.approx(0.18 * 2.0**ev, rel=rtol(np.float32))
+
+
+def test_geometric_metering_brings_the_log_mean_to_the_key() -> None:
+    image = textured_background(32, 64, level=3.0)
+    k = exposure_scale(image, CaptureParams("geometric"))
+    log_mean = np.exp(np.mean(np.log(luminance(image * np.float32(k)).astype(np.float64))))
+    assert log_mean == pytest.approx(0.18, rel=1e-4)  # ε = 1e-6 of the maximum moves it by less
+    # one bright pixel moves the arithmetic mean a lot, the geometric mean barely
+    bright = image.copy()
+    bright[0, 0] = 1e5
+    assert exposure_scale(bright, CaptureParams("mean")) < 0.1 * exposure_scale(image, CaptureParams("mean"))
+    assert exposure_scale(bright, CaptureParams("geometric")) == pytest.approx(exposure_scale(image, CaptureParams("geometric")), rel=0.01)
+
+
+def test_photograph_clips_and_encodes_srgb() -> None:
+    image = textured_background(16, 32, level=1.0)
+    image[4, 4] = 1e6  # a light far above the clip
+    codes = photograph(image, CaptureParams("mean", jpeg_quality=None))
+    assert codes.dtype == np.uint8 and codes.shape == image.shape
+    assert codes[4, 4].tolist() == [255, 255, 255]
+    k = exposure_scale(image, CaptureParams("mean"))
+    linear = srgb_to_linear(codes / np.float32(255.0))
+    unclipped = (image * k < 0.9).all(axis=2)
+    # 8-bit sRGB quantisation: at most half a code step, largest near black (12.92 slope)
+    np.testing.assert_allclose(linear[unclipped], (image * np.float32(k))[unclipped], atol=0.5 / 255 / 12.92 + 2e-3)
+
+
+def test_tone_curve_keeps_highlights_up_to_its_white_point() -> None:
+    x = np.array([0.0, 0.5, 1.0, 2.0, 4.0], dtype=np.float32)
+    t = reinhard_extended(x, 4.0)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(1.0, rel=rtol(np.float32))  # white maps to 1
+    assert np.all(np.diff(t) > 0)  # monotonic: no two radiances swap
+    assert reinhard_extended(np.array([np.nan, -1.0, np.inf]), 4.0)[:2].tolist() == [0.0, 0.0]
+    image = np.full((8, 16, 3), 0.1, np.float32)
+    image[2, 3] = 3.0 / exposure_scale(image, CaptureParams("mean", tone="reinhard"))  # 3× the clip point
+    toned = photograph(image, CaptureParams("mean", tone="reinhard", jpeg_quality=None))
+    plain = photograph(image, CaptureParams("mean", jpeg_quality=None))
+    assert plain[2, 3].tolist() == [255, 255, 255] and toned[2, 3].max() < 255  # survives, compressed
+
+
+@pytest.mark.parametrize("values", list(itertools.product([np.nan, np.inf, -np.inf, -1.0, 0.0, 1.0], repeat=2)))
+def test_nan_photograph_never_crashes(values: tuple[float, float]) -> None:
+    image = np.zeros((4, 8, 3), np.float32)
+    image[0, 0], image[1, 1] = values
+    for params in CAPTURES.values():
+        codes = photograph(image, params)
+        assert codes.dtype == np.uint8 and codes.shape == image.shape
+        assert np.isfinite(exposure_scale(np.maximum(np.nan_to_num(image, posinf=0.0), 0.0), params))
+
+
+def test_black_image_is_exposed_by_one() -> None:
+    assert exposure_scale(np.zeros((4, 8, 3), np.float32), CaptureParams("geometric")) == 1.0
+    assert photograph(np.zeros((4, 8, 3), np.float32)).max() <= 1  # JPEG may ring by a code
+
+
+@pytest.mark.parametrize("bad", [{"metering": "median"}, {"ev": float("nan")}, {"tone": "aces"}, {"white": 0.5}, {"jpeg_quality": 0}, {"key": 0.0}])
+def test_bad_parameters_name_themselves(bad: dict[str, object]) -> None:
+    with pytest.raises(ParameterError, match=next(iter(bad))):
+        CaptureParams(**bad)  # type: ignore[arg-type]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.01, 100.0), st.sampled_from(sorted(CAPTURES)))
+def test_exposure_is_scale_invariant(scale: float, name: str) -> None:
+    """Auto-exposure: photographing a scene 100× brighter gives the same photo."""
+    image = textured_background(8, 16, level=1.0)
+    image[2, 2] = 500.0
+    params = dataclasses.replace(CAPTURES[name], jpeg_quality=None)  # codes at a rounding edge may move by one
+    diff = photograph(image * np.float32(scale), params).astype(int) - photograph(image, params)
+    assert np.abs(diff).max() <= 1

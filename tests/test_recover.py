@@ -1,0 +1,226 @@
+"""Clipped-light recovery (envlight.recover): synthetic skies with a known sun photographed by
+envlight.capture, things that are not suns, invariants and hard cases."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from conftest import rtol
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from synthetic import sunny_scene, textured_background
+
+from envlight import io
+from envlight.capture import CaptureParams, exposure_scale, photograph
+from envlight.detect import LUMA_REC709, DetectParams, at_clip_level, detect, luminance
+from envlight.effects import apply_effects
+from envlight.frame import angular_distance_deg, azimuth_elevation_to_direction, pixel_to_direction, row_solid_angles
+from envlight.jobs import DetectJob, detect_panorama
+from envlight.recover import RecoverParams, clipped_blobs, recover_clipped, small_circle_centre, sun_centre
+from envlight.transfer import srgb_to_linear
+
+MEAN, GEOMETRIC = CaptureParams("mean"), CaptureParams("geometric")
+
+
+def photo_of(scene: np.ndarray, capture: CaptureParams) -> tuple[np.ndarray, np.ndarray]:
+    """The linear photo (clip level 1) and its clipped map, as the loader decodes a capture."""
+    linear = srgb_to_linear(photograph(scene, capture) / np.float32(255.0))
+    return linear, at_clip_level(linear, 1.0).astype(np.float32)
+
+
+def the_sun(scene: np.ndarray, capture: CaptureParams):
+    photo, clipped = photo_of(scene, capture)
+    suns = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
+    assert len(suns) == 1, suns
+    return suns[0], photo
+
+
+# Sun cases and the largest angle from the true sun, measured 2026-12-18 (256×512 scenes,
+# mean / geometric metering): plain 0.11° / 0.16°, near the zenith 0.22° / 0.13°, across the
+# seam 0.13° / 0.20°, half behind a building 0.17° / 0.45°, at the horizon 0.50° / 4.6° (the
+# ground cuts an 18° blob and its bright edge is too short for a contour: docs/accuracy.md).
+SUNS = [
+    ("plain", {}, MEAN, 1.0), ("plain", {}, GEOMETRIC, 1.0),
+    ("near the zenith", {"sun_elevation_deg": 85.0}, MEAN, 1.0), ("near the zenith", {"sun_elevation_deg": 85.0}, GEOMETRIC, 1.0),
+    ("across the seam", {"sun_azimuth_deg": 179.8}, MEAN, 1.0), ("across the seam", {"sun_azimuth_deg": 179.8}, GEOMETRIC, 1.0),
+    ("half behind a building", {"building": (25.0, 10.0, 40.0), "sun_azimuth_deg": 35.0}, MEAN, 1.0),
+    ("half behind a building", {"building": (25.0, 10.0, 40.0), "sun_azimuth_deg": 35.0}, GEOMETRIC, 1.0),
+    ("at the horizon", {"sun_elevation_deg": 1.0}, MEAN, 1.0),
+    ("at the horizon", {"sun_elevation_deg": 1.0}, GEOMETRIC, 5.0),
+]
+
+
+@pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
+def test_a_clipped_sun_is_found_with_its_energy_in_range(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
+    scene, truth = sunny_scene(**scene_args)
+    sun, _ = the_sun(scene, capture)
+    assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), truth["direction"])) <= tolerance_deg
+    # the truth: the scene's exposed radiance over the blob's pixels (disc + the aureole it hides)
+    h, w = scene.shape[:2]
+    omega = row_solid_angles(h, w)[sun.blob.rows]
+    true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * omega)) * exposure_scale(scene, capture)
+    low, high = sun.irradiance_range
+    assert low <= true <= high
+    assert sun.gain * low == pytest.approx(true, rel=1.0)  # measured within 0.65-1.65× on these scenes
+
+
+def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
+    scene, truth = sunny_scene()
+    for capture in (MEAN, GEOMETRIC):
+        photo, _ = photo_of(scene, capture)
+        panorama = io.Panorama(pixels=photo, path="<sunny>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0,
+                               nonfinite_pixels=0, negative_pixels=0)
+        _, _, document = detect_panorama(panorama, DetectJob(images=False, read_metadata=False))
+        key = max(document["lights"], key=lambda light: np.dot(light["irradiance"], LUMA_REC709))
+        assert key["kind"] == "sun" and key["irradiance_source"] == "estimated"
+        assert float(angular_distance_deg(np.asarray(key["direction"]), truth["direction"])) <= 1.5
+        low, high = key["irradiance_range"]
+        assert low <= float(np.dot(key["irradiance"], LUMA_REC709)) <= high and set(key["cues"]) >= {"gain", "log_ring1"}
+        assert document["effects"]["shadows"]["mode"] == "hard"
+        today = detect_panorama(panorama, DetectJob(params=DetectParams(recover="clip-gain"), images=False, read_metadata=False))[2]
+        assert not any(light.get("kind") == "sun" for light in today["lights"])  # before: a clipped blob, no sun
+
+
+def _white_wall(h: int = 256, w: int = 512) -> np.ndarray:
+    """A sunlit white wall (25° wide, from −20° to 25° elevation) in front of a textured scene."""
+    d = pixel_to_direction(np.arange(w)[None, :], np.arange(h)[:, None], w, h)
+    az, el = np.degrees(np.arctan2(d[..., 0], -d[..., 2])), np.degrees(np.arcsin(d[..., 1]))
+    wall = (np.abs(az - 60.0) < 25.0) & (el > -20.0) & (el < 25.0)
+    return np.where(wall[:, :, None], np.float32(3.0), textured_background(h, w, level=0.3)).astype(np.float32)
+
+
+NOT_SUNS = [
+    ("overcast sky", lambda: sunny_scene(overcast=True)[0], [MEAN, GEOMETRIC]),
+    ("snow field under an overcast sky", lambda: sunny_scene(overcast=True, ground_albedo=(0.85, 0.95))[0], [MEAN, GEOMETRIC]),
+    ("white wall", _white_wall, [MEAN, GEOMETRIC, CaptureParams("mean", ev=1.0), CaptureParams("geometric", ev=1.0)]),
+]
+
+
+@pytest.mark.parametrize("label, make, captures", NOT_SUNS, ids=[n[0] for n in NOT_SUNS])
+def test_what_is_not_a_sun_is_not_called_one(label: str, make, captures: list[CaptureParams]) -> None:
+    scene = make()
+    for capture in captures:
+        photo, clipped = photo_of(scene, capture)
+        assert not [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"], (label, capture)
+
+
+def test_a_clipped_lamp_in_a_dark_room_gets_more_than_its_clipped_energy() -> None:
+    from synthetic import SyntheticLight, render_lights
+
+    room = np.full((128, 256, 3), 0.02, np.float32)
+    lamp, truths = render_lights([SyntheticLight(40.0, 30.0, 3.0, 3000.0, 50.0)], 128, 256, background=room)
+    ldr = np.clip(lamp, 0.0, 1.0)
+    (before,) = detect(ldr, DetectParams(recover="none"), clip_level=1.0).lights
+    (after,) = detect(ldr, DetectParams(), clip_level=1.0).lights
+    assert after.irradiance_source == "estimated" and after.kind is None  # a lamp in a room is not a sun
+    true = float(truths[0]["irradiance"] @ LUMA_REC709)
+    assert before.irradiance_luminance < after.irradiance_luminance <= after.irradiance_range[1]
+    assert after.irradiance_range[0] == pytest.approx(before.irradiance_luminance, rel=rtol(np.float32))
+    assert abs(math.log(after.irradiance_luminance / true)) < abs(math.log(before.irradiance_luminance / true))
+
+
+def test_energy_goes_where_the_estimate_says() -> None:
+    """Each blob's Σ L Ω becomes g × its clipped measure (fully clipped pixels); a sun's excess
+    goes to its core, the rest of its blob keeping its share."""
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    result = recover_clipped(photo, clipped)
+    h, w = clipped.shape
+    omega = row_solid_angles(h, w)[:, None]
+    added = float(np.sum((luminance(result.image) - luminance(photo)) * omega))
+    expected = sum((e.gain - 1.0) * e.irradiance_range[0] for e in result.estimates)
+    assert added == pytest.approx(expected, rel=0.02)  # partly clipped edge pixels get their fraction
+
+
+def test_nothing_clipped_nothing_changes() -> None:
+    image = textured_background(64, 128, level=0.2)
+    result = recover_clipped(image, np.zeros((64, 128), np.float32))
+    assert result.image is image and result.estimates == ()
+    a = detect(image, DetectParams(), clip_level=1.0)
+    b = detect(image, DetectParams(recover="none"), clip_level=1.0)
+    assert a.lights == b.lights and np.array_equal(a.ambient.sh, b.ambient.sh) and a.radiance is None
+
+
+def test_hdr_input_is_never_recovered() -> None:
+    scene, _ = sunny_scene()
+    result = detect(scene, DetectParams())
+    assert result.radiance is None and all(light.irradiance_source == "measured" for light in result.lights)
+
+
+@pytest.mark.parametrize("fill", [0.0, 1.0])
+def test_black_or_white_photo(fill: float) -> None:
+    """All black: nothing clipped. All white: one blob wider than a hemisphere, the scene itself,
+    with no surroundings to read: left as it is."""
+    image = np.full((32, 64, 3), fill, np.float32)
+    result = recover_clipped(image, at_clip_level(image, 1.0).astype(np.float32))
+    assert result.estimates == () and np.array_equal(result.image, image)
+
+
+@pytest.mark.parametrize("values", list(itertools.product([np.nan, np.inf, 0.0, 1.0], repeat=2)))
+def test_nan_recover_never_crashes_or_makes_non_finite_pixels(values: tuple[float, float]) -> None:
+    scene, _ = sunny_scene(64, 128)
+    photo, clipped = photo_of(scene, MEAN)
+    photo = photo.copy()
+    photo[3, 3], photo[40, 7] = values
+    photo = np.maximum(np.nan_to_num(photo, nan=0.0, posinf=0.0), 0.0)  # the loader's rule for non-finite pixels
+    result = recover_clipped(photo, clipped)
+    assert np.isfinite(result.image).all() and all(math.isfinite(e.gain) for e in result.estimates)
+
+
+def test_bad_parameters_name_themselves() -> None:
+    from envlight.errors import ParameterError
+
+    for bad in ({"method": "magic"}, {"max_gain": 0.5}, {"shrink": -1.0}, {"sun_core_deg": 0.0}, {"range_sigmas": math.nan}):
+        with pytest.raises(ParameterError, match=next(iter(bad))):
+            RecoverParams(**bad)  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="recover"):
+        DetectParams(recover="guess")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-80.0, 80.0), st.floats(-180.0, 180.0), st.floats(1.0, 40.0), st.integers(8, 60))
+def test_small_circle_centre_recovers_the_circle(elevation: float, azimuth: float, radius: float, count: int) -> None:
+    centre = azimuth_elevation_to_direction(math.radians(azimuth), math.radians(elevation))
+    helper = np.array([0.0, 0.0, 1.0]) if abs(centre[1]) > 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(centre, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(centre, u)
+    angles = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
+    r = math.radians(radius)
+    points = math.cos(r) * centre + math.sin(r) * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v)
+    found = small_circle_centre(points, np.ones(count))
+    assert found is not None and float(angular_distance_deg(found, centre)) < 1e-6
+
+
+def test_small_circle_centre_refuses_too_few_or_degenerate_points() -> None:
+    assert small_circle_centre(np.array([[0.0, 1.0, 0.0]] * 4), np.ones(4)) is None
+    great = np.stack([np.cos(np.linspace(0, 6.0, 20)), np.zeros(20), np.sin(np.linspace(0, 6.0, 20))], axis=1)
+    assert small_circle_centre(great, np.ones(20)) is None  # a great circle: no centre on either side
+
+
+def test_blob_cues_are_rotation_equivariant() -> None:
+    """Rolling the panorama by whole columns turns the sun's direction with it and leaves every
+    cue unchanged (the ring distances are measured on a strip rolled to the blob's centre)."""
+    scene, _ = sunny_scene(128, 256)
+    photo, clipped = photo_of(scene, MEAN)
+    (a, *_), (b, *_) = clipped_blobs(photo, clipped), clipped_blobs(np.roll(photo, 64, axis=1), np.roll(clipped, 64, axis=1))
+    assert a.cues == pytest.approx(b.cues, rel=1e-9, abs=1e-12)
+    azimuth_a = math.degrees(math.atan2(a.direction[0], -a.direction[2]))
+    azimuth_b = math.degrees(math.atan2(b.direction[0], -b.direction[2]))
+    assert (azimuth_b - azimuth_a - 90.0 + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=1e-6)
+
+
+def test_apply_effects_decides_on_the_estimated_energy() -> None:
+    """The adaptive rig's shares come from the estimated radiance: the sun keeps its light and
+    its hard shadow (with the clipped photo as the truth it would look weak)."""
+    scene, _ = sunny_scene()
+    photo, _ = photo_of(scene, MEAN)
+    result = detect(photo, DetectParams(), clip_level=1.0)
+    from envlight.rig import rig_document
+
+    panorama = io.Panorama(pixels=photo, path="<p>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0, nonfinite_pixels=0, negative_pixels=0)
+    document = rig_document(result, panorama)
+    assert apply_effects(document, result.radiance)["effects"]["shadows"]["mode"] == "hard"
