@@ -52,8 +52,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
 
 from envlight import io  # noqa: E402
-from envlight.ambient import mean_luminance  # noqa: E402
-from envlight.detect import luminance  # noqa: E402
+from envlight.capture import CaptureParams, exposure_scale, photograph  # noqa: E402
 from envlight.evaluate import EvalResult, TruthReference, prepare_truth, score_environment, score_rig  # noqa: E402
 from envlight.jobs import (  # noqa: E402
     QUALITY_PRESETS,
@@ -64,7 +63,6 @@ from envlight.jobs import (  # noqa: E402
     replace_params,
     write_detect_artefacts,
 )
-from envlight.transfer import linear_to_srgb  # noqa: E402
 
 CORPUS = ROOT / "fixtures" / "corpus"
 SCENES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
@@ -98,9 +96,9 @@ def upscale(image: np.ndarray, width: int) -> np.ndarray:
 
 
 def phone_codes(radiance: np.ndarray) -> np.ndarray:
-    """Auto-exposure to mid-grey (solid-angle mean luminance 0.18), clip at 1, sRGB, 8 bit."""
-    scale = 0.18 / max(mean_luminance(luminance(radiance)), 1e-12)
-    return np.rint(linear_to_srgb(radiance * np.float32(scale)) * 255.0).astype(np.uint8)
+    """The phone capture of envlight.capture (mean metering -> 0.18, clip, sRGB, 8 bit),
+    before the JPEG step (make_inputs writes the JPEG)."""
+    return photograph(radiance, CaptureParams("mean", jpeg_quality=None))
 
 
 def make_inputs(truths: dict[str, np.ndarray], folder: Path, timing_scenes: tuple[str, ...]) -> dict[tuple[str, str, str], Path]:
@@ -124,8 +122,7 @@ def bracket_frames(truth: np.ndarray, width: int) -> tuple[list[np.ndarray], np.
     from envlight.hdr import simulate_bracket
 
     big = upscale(truth, width)
-    scale = 0.18 / max(mean_luminance(luminance(big)), 1e-12)
-    return simulate_bracket(big, BRACKET_EVS, scale=scale, jpeg_quality=JPEG_QUALITY)
+    return simulate_bracket(big, BRACKET_EVS, scale=exposure_scale(big, CaptureParams("mean")), jpeg_quality=JPEG_QUALITY)
 
 
 # --------------------------------------------------------------------------- rows

@@ -22,12 +22,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from envlight import batch, io  # noqa: E402
+from envlight.capture import CaptureParams, photograph  # noqa: E402
 from envlight.jobs import DetectJob  # noqa: E402
 
 WORK = ROOT / "benchmarks" / "_work"
@@ -60,12 +59,9 @@ def build_inputs(jpeg_width: int) -> Path:
     (folder / "jpeg").mkdir(parents=True)
     for exr in sorted(CORPUS.glob("*.exr")):
         shutil.copy(exr, folder / exr.name)
-        pixels = io.read_panorama(exr).pixels
-        luma = pixels @ np.array([0.2126, 0.7152, 0.0722], np.float32)
-        exposed = np.clip(pixels * (0.18 / max(float(np.median(luma)), 1e-6)), 0.0, 1.0)
-        srgb = np.where(exposed <= 0.0031308, 12.92 * exposed, 1.055 * np.power(exposed, 1 / 2.4) - 0.055)
-        srgb = cv2.resize(srgb, (jpeg_width, jpeg_width // 2), interpolation=cv2.INTER_LINEAR)
-        io.write_image(folder / "jpeg" / f"{exr.stem}.jpg", np.clip(srgb * 255 + 0.5, 0, 255).astype(np.uint8))
+        codes = photograph(io.read_panorama(exr).pixels, CaptureParams("mean", jpeg_quality=None))
+        codes = cv2.resize(codes, (jpeg_width, jpeg_width // 2), interpolation=cv2.INTER_LINEAR)
+        io.write_image(folder / "jpeg" / f"{exr.stem}.jpg", codes)
     return folder
 
 

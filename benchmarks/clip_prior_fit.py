@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
+from photo_bench import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
@@ -38,7 +39,6 @@ from envlight.detect import LUMA_REC709, at_clip_level, luminance  # noqa: E402
 from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
 from envlight.frame import angular_distance_deg, area_downsample, row_solid_angles  # noqa: E402
 from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs  # noqa: E402
-from photo_bench import SUN_SCENES, scene_paths  # noqa: E402
 
 
 def collect(folder: Path) -> dict[str, np.ndarray]:

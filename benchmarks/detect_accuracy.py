@@ -19,26 +19,23 @@ import sys
 import tempfile
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from envlight import io  # noqa: E402
-from envlight.ambient import mean_luminance  # noqa: E402
-from envlight.detect import DetectParams, luminance  # noqa: E402
+from envlight.capture import CaptureParams, photograph  # noqa: E402
+from envlight.detect import DetectParams  # noqa: E402
 from envlight.evaluate import brute_force_irradiance, downsample_truth, fibonacci_normals, relative_rmse, rig_irradiance  # noqa: E402
 from envlight.jobs import DetectJob, detect_panorama  # noqa: E402
-from envlight.transfer import linear_to_srgb  # noqa: E402
 
 SCENES = ("city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset")
 
 
 def phone_photo(radiance: np.ndarray, path: Path) -> Path:
-    exposed = np.clip(radiance * np.float32(0.18 / mean_luminance(luminance(radiance))), 0.0, 1.0)
-    codes = (linear_to_srgb(exposed) * 255.0 + 0.5).astype(np.uint8)
-    cv2.imwrite(str(path), cv2.cvtColor(codes, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    """The phone capture of envlight.capture (mean metering), written as a JPEG q 90."""
+    io.write_image(path, photograph(radiance, CaptureParams("mean", jpeg_quality=None)), quality=90)
     return path
 
 

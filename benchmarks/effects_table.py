@@ -251,13 +251,11 @@ def next_step_table(scenes: list, step: float) -> None:
 
 
 def phone_table() -> None:
-    """Both rigs from a simulated single phone photo (auto-exposure to mean luminance 0.18,
-    clip, sRGB, 8-bit, JPEG q90: :func:`envlight.hdr.simulate_bracket`), scored against the HDR."""
+    """Both rigs from a simulated single phone photo (:mod:`envlight.capture`, mean
+    metering, JPEG q90), scored against the HDR."""
     import tempfile
 
-    from envlight.ambient import mean_luminance
-    from envlight.detect import luminance
-    from envlight.hdr import simulate_bracket
+    from envlight.capture import CaptureParams, photograph
 
     print("| scene (phone photo) | lights full | lights adaptive | diffuse err full | diffuse err adaptive | shadows | key share | key radius ° | key r_eff ° |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -266,10 +264,8 @@ def phone_table() -> None:
         for name in NAMES:
             hdr = io.read_panorama(CORPUS / f"{name}.exr")
             reference = prepare_truth(hdr.pixels, EvalParams())
-            scale = 0.18 / mean_luminance(luminance(hdr.pixels))
-            frames, _ = simulate_bracket(hdr.pixels, [0.0], scale=scale, jpeg_quality=90)
             path = Path(tmp) / f"{name}.png"
-            io.write_image(path, frames[0])
+            io.write_image(path, photograph(hdr.pixels, CaptureParams("mean")))
             photo = io.read_panorama(path)
             _, _, full = detect_panorama(photo, DetectJob(rig="full", images=False, read_metadata=False))
             adaptive = apply_effects(full, photo.pixels)

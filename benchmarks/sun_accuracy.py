@@ -34,12 +34,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from envlight import io  # noqa: E402
+from envlight.capture import CaptureParams, photograph  # noqa: E402
 from envlight.detect import LUMA_REC709, detect, luminance  # noqa: E402
 from envlight.evaluate import brute_force_irradiance, downsample_truth, fibonacci_normals, relative_rmse, rig_irradiance  # noqa: E402
 from envlight.frame import angular_distance_deg, row_elevations, row_solid_angles  # noqa: E402
 from envlight.jobs import DetectJob, detect_file  # noqa: E402
 from envlight.sun import solar_position  # noqa: E402
-from envlight.transfer import linear_to_srgb  # noqa: E402
 
 SCENES = {"city": "morning", "sunrise": "morning", "sunset": "evening"}
 PLACE = (48.8566, 2.3522, 35.0)  # Paris: lat, lon, altitude (m)
@@ -70,12 +70,9 @@ def time_for_elevation(elevation: float, half: str) -> datetime:
 
 
 def phone_photo(hdr: np.ndarray) -> np.ndarray:
-    """Auto-exposed (solid-angle mean luminance -> 0.18), clipped, sRGB 8-bit."""
-    lum = luminance(hdr)
-    omega = row_solid_angles(*lum.shape)
-    mean = float(np.sum(lum * omega[:, None]) / (4 * np.pi))
-    ldr = np.clip(hdr * (0.18 / mean), 0.0, 1.0)
-    return np.round(linear_to_srgb(ldr) * 255.0).astype(np.uint8)
+    """The phone capture of envlight.capture (mean metering -> 0.18, clipped, sRGB 8-bit),
+    before the JPEG step (write_tagged_jpeg encodes it with the metadata)."""
+    return photograph(hdr, CaptureParams("mean", jpeg_quality=None))
 
 
 def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: float) -> None:

@@ -538,6 +538,10 @@ def apply_sun(
     sun = lights[index]
     record["light_index"] = index
     record["detected_direction"] = [_round(c) for c in sun.direction]
+    for j, other in enumerate(lights):  # a sun recognised in the image elsewhere: one sun, the disagreement kept
+        if j != index and getattr(other, "kind", None) == "sun":
+            lights[j] = replace(other, kind=None)
+            record["image_sun"] = {"light_index": j, "angle_deg": _round(float(angular_distance_deg(np.asarray(other.direction), np.asarray(sun.direction))), 4)}
     changes: dict[str, Any] = {}
     if params.direction == "predicted":
         from envlight.frame import azimuth_elevation_to_direction
@@ -612,6 +616,8 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
     lights += [light_to_dict(light) for light in sun.lights[len(lights):]]  # a sun made by apply_sun
     heading = sun.heading_deg
     for i, (record, light) in enumerate(zip(lights, sun.lights, strict=True)):
+        if i != sun.sun_index and getattr(light, "kind", None) is None:
+            record.pop("kind", None)  # the sun step gave the image's sun up for the predicted one
         if i == sun.sun_index:
             record["kind"] = "sun"
             record["direction"] = [round_sig(c) for c in light.direction]
