@@ -59,7 +59,7 @@ def collect(folder: Path) -> dict[str, np.ndarray]:
             omega = row_solid_angles(h, w)
             true_luma = luminance(exposed).astype(np.float64)
             total_true = float(np.sum(true_luma * omega[:, None]))
-            for blob in clipped_blobs(pixels, clipped):
+            for blob in clipped_blobs(pixels, clipped, min_share=0.0):
                 measured = float(np.dot(blob.irradiance, LUMA_REC709))
                 true = float(np.sum(true_luma[blob.rows, blob.cols] * omega[blob.rows]))
                 if not measured > 0.0 or not true > 0.0:

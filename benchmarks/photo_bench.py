@@ -1,7 +1,8 @@
 """One photo sphere, real lights: the rig from a single 8-bit capture of each real HDR.
 
-Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/photo_bench.py [--captures mean,geometric]
-[--scenes a,b] [--methods sh,today,new,oracle] [--csv out.csv]``
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/photo_bench.py [--holdout blobs.npz]
+[--captures mean,geometric] [--scenes a,b] [--methods sh,today,new,oracle] [--per-scene]
+[--csv out.csv]``; ``--timing``: only the estimate's cost on 2K photos.
 
 Scenes: the 8 of ``fixtures/corpus`` and the 20 of ``../shared/corpus-train`` (28 real
 HDRs, 1024×512). Each is photographed by :mod:`envlight.capture` under every capture of
@@ -55,7 +56,7 @@ from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
 from envlight.detect import DetectParams, at_clip_level  # noqa: E402
 from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_rig  # noqa: E402
 from envlight.jobs import DetectJob, detect_panorama  # noqa: E402
-from envlight.recover import RecoverParams  # noqa: E402
+from envlight.recover import RecoverParams, recover_clipped  # noqa: E402
 
 CORPUS = ROOT / "fixtures" / "corpus"
 TRAIN = ROOT.parent / "shared" / "corpus-train"
@@ -169,6 +170,38 @@ def report(rows: list[dict[str, object]], captures: list[str], methods: list[str
         print(f"\ndetect_panorama median seconds per 1024×512 photo: today {_median(today_times):.3f}, new {_median(new_times):.3f}")
 
 
+def timing(repeat: int) -> None:
+    """The estimate's cost on 2048×1024 photos (each scene's mean capture, upscaled): the
+    median over scenes of ``detect_panorama`` with ``recover="prior"`` minus the same call
+    with ``recover="none"``, timed alternately in one run (``repeat`` runs each)."""
+    import cv2
+
+    paths = scene_paths()
+    extra, alone = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in ("city", "noon_grass", "studio", "interior", "chinese_garden", "forest"):
+            truth = cv2.resize(io.read_panorama(paths[name]).pixels, (2048, 1024), interpolation=cv2.INTER_LINEAR)
+            path = Path(tmp) / f"{name}.png"
+            io.write_image(path, photograph(truth, CAPTURES["mean"]))
+            photo = io.read_panorama(path)
+            times: dict[str, list[float]] = {"prior": [], "none": []}
+            for _ in range(repeat):
+                for method in ("prior", "none"):
+                    job = DetectJob(params=DetectParams(recover=method), images=False, read_metadata=False)
+                    start = time.perf_counter()
+                    detect_panorama(photo, job)
+                    times[method].append(time.perf_counter() - start)
+            clipped = at_clip_level(photo.pixels, 1.0).astype(np.float32)
+            start = time.perf_counter()
+            recover_clipped(photo.pixels, clipped)
+            alone.append(time.perf_counter() - start)
+            extra.append(statistics.median(times["prior"]) - statistics.median(times["none"]))
+            print(f"{name}: detect {statistics.median(times['none']):.3f} s -> {statistics.median(times['prior']):.3f} s; "
+                  f"recover_clipped alone {alone[-1]:.3f} s", file=sys.stderr)
+    print(f"2048×1024 photo: added time median {statistics.median(extra):.3f} s (max {max(extra):.3f}); "
+          f"recover_clipped alone median {statistics.median(alone):.3f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--captures", default=",".join(CAPTURES))
@@ -180,7 +213,12 @@ def main() -> None:
                         help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
     parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
+    parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")
+    parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
+    if args.timing:
+        timing(args.repeat)
+        return
     blobs = None
     if args.holdout:
         blobs = load_blobs(args.holdout)

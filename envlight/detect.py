@@ -43,7 +43,7 @@ from envlight.frame import (
 )
 
 if TYPE_CHECKING:
-    from envlight.recover import RecoverParams
+    from envlight.recover import RecoverParams, RecoverResult
 
 LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
 SIZE_MEASURES = ("solid_angle", "bbox")
@@ -650,8 +650,26 @@ def light_properties(
     return lights
 
 
+def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: float | None, clipped: np.ndarray | None,
+                       recover: RecoverParams | None = None) -> RecoverResult | None:
+    """The clipped-light estimate :func:`detect` applies (:func:`envlight.recover.recover_clipped`,
+    in the image's units), or None where it does not apply: HDR input, ``params.thesis``,
+    ``params.recover`` other than "prior"."""
+    if clip_level is None or params.recover != "prior" or params.thesis:
+        return None
+    from dataclasses import replace as replace_field
+
+    from envlight.recover import RecoverParams, recover_clipped
+
+    if clipped is None:
+        clipped = at_clip_level(image, clip_level)
+    level = np.float32(clip_level)
+    result = recover_clipped(image / level if level != 1.0 else image, clipped, recover or RecoverParams())
+    return result if level == 1.0 or result.image is image else replace_field(result, image=result.image * level)
+
+
 def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_level: float | None = None, clipped: np.ndarray | None = None,
-           valid: np.ndarray | None = None, recover: RecoverParams | None = None) -> DetectResult:
+           valid: np.ndarray | None = None, recover: RecoverParams | None = None, recovered: RecoverResult | None = None) -> DetectResult:
     """Detect the light sources and ambient light of a panorama.
 
     ``image``: ``(H, W, 3)`` float32, finite, non-negative (as :func:`envlight.io.read_panorama`
@@ -667,8 +685,9 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
 
     ``recover``: the :class:`envlight.recover.RecoverParams` of ``params.recover="prior"``
     (None = defaults): an LDR image's clipped blobs get their estimated energy before the
-    regions are found, and the lights holding them say so (``irradiance_source``
-    "estimated", ``irradiance_range``, ``cues``, ``kind`` "sun").
+    regions are found (:func:`recover_for_detect`), and the lights holding them say so
+    (``irradiance_source`` "estimated", ``irradiance_range``, ``cues``, ``kind`` "sun");
+    ``recovered``: that estimate already made for this ``image`` (not made again).
 
     Lights are ranked by irradiance (largest first); the ambient SH are of the radiance with
     the kept lights' pixels removed, so lights + SH count every pixel exactly once.
@@ -684,13 +703,11 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
         image = np.where(valid[:, :, None], image, np.float32(0.0))
     if clipped is None and clip_level is not None:
         clipped = at_clip_level(image, clip_level)
-    recovered = None
-    if clip_level is not None and params.recover == "prior" and not params.thesis:
-        from envlight.recover import RecoverParams, recover_clipped
-
+    if recovered is None:
+        recovered = recover_for_detect(image, params, clip_level=clip_level, clipped=clipped, recover=recover)
+    if recovered is not None:
         measured_luma = luminance(image)
-        recovered = recover_clipped(image / np.float32(clip_level), clipped, recover or RecoverParams())
-        image = recovered.image * np.float32(clip_level)
+        image = recovered.image
     luma = luminance(image)
     scale = 255.0 if params.thesis else 1.0  # the thesis works on the 0–255 encoded scale
     g = contrast(luma * np.float32(scale), params.alpha, params.beta, params.saturate)

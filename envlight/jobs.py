@@ -180,9 +180,14 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
 
         panorama = pseudo_hdr_panorama(panorama)
     # the adaptive step's truth, beside detection; used if detection analysed these very
-    # pixels, not a yaw-rolled or cropped-canvas copy (decide_effects checks)
-    scoring = _meanwhile(prepare_scoring, panorama.pixels, effects)
-    image, result, document = _detect_photo(panorama, job, metadata)
+    # pixels, not a yaw-rolled or cropped-canvas copy (decide_effects checks). An LDR photo's
+    # truth is its estimated radiance, known once the clipped lights are estimated.
+    def score(pixels: Any) -> Any:
+        return _meanwhile(prepare_scoring, pixels, effects)
+
+    recovers = panorama.clip_level is not None and job.params.recover == "prior" and not job.params.thesis
+    scoring = None if recovers else score(panorama.pixels)
+    image, result, document, scoring = _detect_photo(panorama, job, metadata, scoring=scoring, score=score)
     return image, result, orient_lights(apply_effects(document, image, effects, rig=job.rig, scoring=scoring.result()))
 
 
@@ -201,14 +206,17 @@ def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]
     return read_for_job(path, job, reduced=metadata.crop is None), metadata
 
 
-def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple[Any, Any, dict[str, Any]]:
+def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scoring: Any, score: Callable[[Any], Any]) -> tuple[Any, Any, dict[str, Any], Any]:
     """Detection with the photo-sphere steps of docs/sun.md: a partial panorama is placed in
-    its full canvas with an unknown-area mask, ``--yaw`` rolls whole columns, and the sun
-    step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped sun's energy
-    and adds world directions when a heading is known."""
+    its full canvas with an unknown-area mask, ``--yaw`` rolls whole columns, an LDR photo's
+    clipped lights get their estimated energy (:func:`envlight.detect.recover_for_detect`),
+    and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
+    sun's energy and adds world directions when a heading is known. ``scoring``: the
+    adaptive step's truth in the making, or None to start it (``score``) on the radiance
+    detection measures; returned with the rest."""
     import numpy as np
 
-    from envlight.detect import analysis_image, at_clip_level, detect
+    from envlight.detect import analysis_image, at_clip_level, detect, recover_for_detect
     from envlight.metadata import PhotoMetadata, place_in_canvas
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
@@ -247,7 +255,10 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
         if metadata.heading_deg is not None:
             metadata = dataclasses.replace(metadata, heading_deg=(metadata.heading_deg + applied) % 360.0)
         extra["yaw_deg"] = applied
-    result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid, recover=job.recover)
+    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover)
+    if scoring is None:
+        scoring = score(image if recovered is None else recovered.image)
+    result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid, recovered=recovered)
     document = rig_document(result, reference, extra_params=job.record())
     if reference is not panorama:
         document["input"] = panorama.input_record()
@@ -259,7 +270,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     document = annotate_document(document, sun, metadata, width=width, height=height, extra=extra)
     if result.radiance is not None:  # the adaptive step decides on the estimated radiance
         image = result.radiance
-    return image, dataclasses.replace(result, lights=sun.lights), document
+    return image, dataclasses.replace(result, lights=sun.lights), document, scoring
 
 
 def saturation_level(panorama: io.Panorama) -> float | None:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from envlight.errors import ParameterError, check_choice, check_range
-from envlight.frame import direction_grid, direction_to_azimuth_elevation, row_solid_angles
+from envlight.frame import direction_to_azimuth_elevation, row_solid_angles
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -91,20 +91,19 @@ def small_circle_centre(points: np.ndarray, weights: np.ndarray, *, min_points: 
     return normal / norm
 
 
-def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32) -> list[Blob]:
-    """The ``max_blobs`` clipped blobs of largest measured energy, with their cues.
+def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32, min_share: float = MIN_MEASURED_SHARE) -> list[Blob]:
+    """The ``max_blobs`` clipped blobs of largest measured energy holding at least
+    ``min_share`` of the image's measured energy, with their cues.
 
     Blobs: 8-connected areas (joined across the seam and the poles) of pixels with
     ``clipped ≥ BLOB_CLIPPED``. Ring luminances are the solid-angle means of the unclipped
     pixels at an angular distance from the blob in ``(0, d1]`` and ``(d1, 3 d1]``,
     ``d1 = max(1°, r/2)``; the distance is the pixel distance on the equirect grid times
-    ``π / H`` (exact vertically, an overestimate of ``1 / cos(el)`` horizontally).
-    Domain: finite ``image`` ≥ 0, ``clipped`` in [0, 1]; an image without clipped pixels has
-    no blobs.
+    ``π / H`` (exact vertically, an overestimate of ``1 / cos(el)`` horizontally), measured
+    in a window around the blob (across the seam where it wraps). Domain: finite ``image``
+    ≥ 0, ``clipped`` in [0, 1]; an image without clipped pixels has no blobs.
     """
-    import cv2
-
-    from envlight.detect import CLIP_TOLERANCE, LUMA_REC709, label_regions, luminance
+    from envlight.detect import LUMA_REC709, label_regions, luminance
 
     h, w = clipped.shape
     mask = clipped >= BLOB_CLIPPED
@@ -112,79 +111,121 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
         return []
     labels, count = label_regions(mask)
     omega_rows = row_solid_angles(h, w)
-    omega = np.broadcast_to(omega_rows[:, None], (h, w))
-    luma = luminance(image).astype(np.float64)
-    rgb = image.astype(np.float64)
-    flat = labels.ravel()
-    area = np.bincount(flat, weights=omega.ravel(), minlength=count + 1)[1:]
-    flux = np.stack([np.bincount(flat, weights=(rgb[..., c] * omega).ravel(), minlength=count + 1)[1:] for c in range(3)], axis=1)
+    pixels = np.flatnonzero(mask)  # every per-blob sum runs over the blobs' own pixels only
+    ids = labels.ravel()[pixels] - 1
+    omega = omega_rows[pixels // w]
+    area = np.bincount(ids, weights=omega, minlength=count)
+    rgb = image.reshape(-1, 3)[pixels].astype(np.float64)
+    flux = np.stack([np.bincount(ids, weights=rgb[:, c] * omega, minlength=count) for c in range(3)], axis=1)
     energy = flux @ LUMA_REC709
-    total = float(np.sum(luma * omega))
-    scene_mean = total / (4.0 * np.pi)
-    clipped_share = float(np.sum(clipped * omega)) / (4.0 * np.pi)
-    order = np.argsort(-energy)[:max_blobs]
-    pixel_angle = math.pi / h
-    grid = direction_grid(h, w, np.float64)
-    unclipped = clipped < BLOB_CLIPPED
-    white = np.min(image, axis=2) >= CLIP_TOLERANCE
+    luma = luminance(image)
+    total = float(np.sum(luma.sum(axis=1, dtype=np.float64) * omega_rows))
+    clipped_share = float(np.sum(clipped.sum(axis=1, dtype=np.float64) * omega_rows)) / (4.0 * np.pi)
+    order = [int(i) for i in np.argsort(-energy)[:max_blobs] if energy[i] >= min_share * total]
+    if not order:
+        return []
+    by_blob = np.argsort(ids, kind="stable")
+    bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
+    scene = {"log_scene_mean": math.log(max(total / (4.0 * np.pi), LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8))}
     blobs = []
     for index in order:
-        label = int(index) + 1
-        rows, cols = np.nonzero(labels == label)
-        radius = math.degrees(math.acos(min(max(1.0 - area[index] / (2.0 * math.pi), -1.0), 1.0)))
-        d1 = max(RING_MIN_DEG, RING_RADIUS * radius)
-        reach = int(math.ceil(math.radians(3.0 * d1) / pixel_angle)) + 1
-        top, bottom = max(int(rows.min()) - reach, 0), min(int(rows.max()) + reach + 1, h)
-        # roll the strip so that the blob sits mid-image: no distance wraps through the seam
-        centre_col = int(np.round(np.angle(np.mean(np.exp(2j * np.pi * (cols + 0.5) / w))) / (2 * np.pi) * w)) % w
-        shift = w // 2 - centre_col
-        strip = np.roll(labels[top:bottom] == label, shift, axis=1)
-        outside = cv2.distanceTransform((~strip).astype(np.uint8), cv2.DIST_L2, 5) * pixel_angle
-        # the core: where every channel is clipped (a sun's whitest aureole; in a clipped sky
-        # the blue channel clips first, far from the sun), else the whole blob
-        core = strip & np.roll(white[top:bottom], shift, axis=1)
-        inside = cv2.distanceTransform((core if core.any() else strip).astype(np.uint8), cv2.DIST_L2, 5)
-        strip_rows = np.arange(top, bottom)
-        ring_luma = np.roll(luma[top:bottom], shift, axis=1)
-        ring_ok = np.roll(unclipped[top:bottom], shift, axis=1)
-        ring_omega = omega_rows[strip_rows][:, None]
-        rings = []
-        for low, high in ((0.0, math.radians(d1)), (math.radians(d1), math.radians(3.0 * d1))):
-            ring = (outside > low) & (outside <= high) & ring_ok
-            weight = ring * ring_omega
-            wsum = float(np.sum(weight))
-            rings.append(float(np.sum(ring_luma * weight)) / wsum if wsum > 0.0 else math.nan)
-        ring1, ring2 = rings
-        # the aureole's iso-luminance contour: unclipped pixels next to the blob whose
-        # luminance stays high (sky continuing outside it, not an occluding edge)
-        edge = (outside > 0.0) & (outside <= 1.5 * pixel_angle) & ring_ok & (ring_luma >= CONTOUR_LUMINANCE)
-        edge_rows, edge_cols = np.nonzero(edge)
-        contour_centre = small_circle_centre(grid[edge_rows + top, (edge_cols - shift) % w], omega_rows[edge_rows + top])
-        # core centre: the centroid weighted by depth inside the blob (squared) and solid angle
-        depth = np.roll(inside, -shift, axis=1)[rows - top, cols]
-        weights = (depth.astype(np.float64) ** 2 + 1e-12) * omega_rows[rows]
-        vector = np.sum(grid[rows, cols] * weights[:, None], axis=0)
-        direction = vector / max(float(np.linalg.norm(vector)), 1e-300)
-        _, elevation = direction_to_azimuth_elevation(direction)
-        ring1_value = ring1 if math.isfinite(ring1) else LOG_FLOOR
-        ring2_value = ring2 if math.isfinite(ring2) else ring1_value
-        cues = {
-            "log_solid_angle": math.log(max(float(area[index]), 1e-12)),
-            "log_ring1": math.log(max(ring1_value, LOG_FLOOR)),
-            "log_falloff": math.log(max(ring1_value, LOG_FLOOR) / max(ring2_value, LOG_FLOOR)),
-            "sin_elevation": math.sin(float(elevation)),
-            "log_scene_mean": math.log(max(scene_mean, LOG_FLOOR)),
-            "log_clipped_share": math.log(max(clipped_share, 1e-8)),
-            "log_energy_share": math.log(max(float(energy[index]) / max(total, 1e-300), 1e-12)),
-        }
-        if contour_centre is not None and float(np.dot(contour_centre, direction)) < math.cos(math.radians(max(radius, 1.0))):
-            contour_centre = None  # a centre farther from the core than the blob's radius: not a disc's contour
-        blobs.append(Blob(label=label, rows=rows, cols=cols, direction=tuple(float(c) for c in direction),  # type: ignore[arg-type]
-                          contour_direction=None if contour_centre is None else tuple(float(c) for c in contour_centre),  # type: ignore[arg-type]
-                          surrounded=math.isfinite(ring1),
-                          solid_angle_sr=float(area[index]), radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
-                          irradiance=tuple(float(c) for c in flux[index]), cues=cues))  # type: ignore[arg-type]
+        rows, cols = np.divmod(pixels[by_blob[bounds[index]:bounds[index + 1]]], w)
+        blobs.append(_blob(image, luma, clipped, labels, index + 1, rows, cols, float(area[index]), flux[index],
+                           scene | {"log_energy_share": math.log(max(float(energy[index]) / max(total, 1e-300), 1e-12))}))
     return blobs
+
+
+def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.ndarray, label: int, rows: np.ndarray, cols: np.ndarray,
+          area: float, flux: np.ndarray, scene: dict[str, float]) -> Blob:
+    """One blob's cues and centres (:func:`clipped_blobs`), from a window around it."""
+    import cv2
+
+    from envlight.detect import CLIP_TOLERANCE
+    from envlight.frame import pixel_to_direction
+
+    h, w = labels.shape
+    pixel_angle = math.pi / h
+    omega_rows = row_solid_angles(h, w)
+    radius = math.degrees(math.acos(min(max(1.0 - area / (2.0 * math.pi), -1.0), 1.0)))
+    d1 = max(RING_MIN_DEG, RING_RADIUS * radius)
+    reach = int(math.ceil(math.radians(3.0 * d1) / pixel_angle)) + 1
+    top, bottom = max(int(rows.min()) - reach, 0), min(int(rows.max()) + reach + 1, h)
+    # columns: the blob's circular span around its mean column, padded; the window's own
+    # coordinates never wrap, so no distance runs through the seam
+    centre = int(np.round(np.angle(np.mean(np.exp(2j * np.pi * (cols + 0.5) / w))) / (2 * np.pi) * w)) % w
+    offset = (cols - centre + w // 2) % w - w // 2
+    first, last = int(offset.min()) - reach, int(offset.max()) + reach
+    if last - first + 1 >= w:
+        first, last = -(w // 2), w - w // 2 - 1
+    window_cols = (centre + np.arange(first, last + 1)) % w
+    inside_window = labels[top:bottom][:, window_cols] == label
+    outside = cv2.distanceTransform((~inside_window).astype(np.uint8), cv2.DIST_L2, 5) * np.float32(pixel_angle)
+    window_luma = luma[top:bottom][:, window_cols]
+    unclipped = clipped[top:bottom][:, window_cols] < BLOB_CLIPPED
+    ring_omega = omega_rows[top:bottom][:, None]
+    rings = []
+    for low, high in ((0.0, math.radians(d1)), (math.radians(d1), math.radians(3.0 * d1))):
+        weight = ((outside > low) & (outside <= high) & unclipped) * ring_omega
+        wsum = float(np.sum(weight))
+        rings.append(float(np.sum(window_luma * weight)) / wsum if wsum > 0.0 else math.nan)
+    ring1, ring2 = rings
+    # core centre: the centroid weighted by the squared depth inside the part where every
+    # channel is clipped (a sun's whitest aureole; in a clipped sky the blue channel clips
+    # first, far from the sun), else inside the whole blob
+    core = np.zeros_like(inside_window)
+    white = np.min(image[rows, cols], axis=1) >= CLIP_TOLERANCE
+    core[rows[white] - top, (offset - first)[white]] = True
+    depth_map = cv2.distanceTransform((core if core.any() else inside_window).astype(np.uint8), cv2.DIST_L2, 5)
+    depth = depth_map[rows - top, (offset - first)]
+    directions = pixel_to_direction(cols.astype(np.float64), rows.astype(np.float64), w, h)
+    vector = np.sum(directions * ((depth.astype(np.float64) ** 2 + 1e-12) * omega_rows[rows])[:, None], axis=0)
+    direction = vector / max(float(np.linalg.norm(vector)), 1e-300)
+    # the aureole's iso-luminance contour: pixels next to the core where every channel is
+    # clipped (a blue sky's red channel clips last, nearest the sun: the tightest contour
+    # around it), else next to the blob, that stay bright (sky continuing, not an occluder)
+    contour = None
+    if core.any():
+        window_min = np.min(image[top:bottom][:, window_cols], axis=2)
+        beside = cv2.distanceTransform((~core).astype(np.uint8), cv2.DIST_L2, 5) * np.float32(pixel_angle)
+        contour = _contour_centre((beside > 0.0) & (beside <= 1.5 * pixel_angle) & (window_min >= CONTOUR_LUMINANCE),
+                                  top, window_cols, (h, w), direction, radius)
+    if contour is None:
+        contour = _contour_centre((outside > 0.0) & (outside <= 1.5 * pixel_angle) & unclipped & (window_luma >= CONTOUR_LUMINANCE),
+                                  top, window_cols, (h, w), direction, radius)
+    _, elevation = direction_to_azimuth_elevation(direction)
+    ring1_value = ring1 if math.isfinite(ring1) else LOG_FLOOR
+    ring2_value = ring2 if math.isfinite(ring2) else ring1_value
+    cues = {
+        "log_solid_angle": math.log(max(area, 1e-12)),
+        "log_ring1": math.log(max(ring1_value, LOG_FLOOR)),
+        "log_falloff": math.log(max(ring1_value, LOG_FLOOR) / max(ring2_value, LOG_FLOOR)),
+        "sin_elevation": math.sin(float(elevation)),
+        "log_scene_mean": scene["log_scene_mean"],
+        "log_clipped_share": scene["log_clipped_share"],
+        "log_energy_share": scene["log_energy_share"],
+    }
+    return Blob(label=label, rows=rows, cols=cols, direction=tuple(float(c) for c in direction),  # type: ignore[arg-type]
+                solid_angle_sr=area, radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
+                irradiance=tuple(float(c) for c in flux), cues=cues,  # type: ignore[arg-type]
+                contour_direction=None if contour is None else tuple(float(c) for c in contour),  # type: ignore[arg-type]
+                surrounded=math.isfinite(ring1))
+
+
+def _contour_centre(edge: np.ndarray, top: int, window_cols: np.ndarray, shape: tuple[int, int], core: np.ndarray,
+                    radius_deg: float) -> np.ndarray | None:
+    """:func:`small_circle_centre` of the ``edge`` pixels of a blob's window (rows from
+    ``top``, panorama columns ``window_cols``, panorama ``shape``), or None — also when the
+    centre lies farther than the blob's radius (at least 1°) from its ``core`` direction:
+    then the edge is not a disc's contour."""
+    from envlight.frame import pixel_to_direction
+
+    h, w = shape
+    rows, cols = np.nonzero(edge)
+    points = pixel_to_direction(window_cols[cols].astype(np.float64), (rows + top).astype(np.float64), w, h)
+    centre = small_circle_centre(points, row_solid_angles(h, w)[rows + top])
+    if centre is None or float(np.dot(centre, core)) < math.cos(math.radians(max(radius_deg, 1.0))):
+        return None
+    return centre
 
 
 @dataclass(frozen=True)
@@ -232,7 +273,11 @@ class RecoverParams:
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
+    sun_disc_radius_deg: the share of a sun's excess put into its disc is
+        ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
+        compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
     max_blobs: only this many blobs (the most energetic) are estimated.
+    work_width: blobs and their cues are found at most this wide (the prior's fitting width).
     """
 
     method: str = "prior"
@@ -248,6 +293,7 @@ class RecoverParams:
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
+    work_width: int = 1024
 
     def __post_init__(self) -> None:
         check_choice("method", self.method, METHODS)
@@ -261,6 +307,8 @@ class RecoverParams:
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
+        if not isinstance(self.work_width, int) or self.work_width < 16:
+            raise ParameterError(f"work_width={self.work_width!r} must be an integer >= 16")
         if len(self.prior.coefficients) != len(FEATURES) + 1:
             raise ParameterError(f"prior.coefficients must have {len(FEATURES) + 1} values; got {len(self.prior.coefficients)}")
 
@@ -295,64 +343,89 @@ def predicted_log_gain(blob: Blob, prior: Prior = PRIOR) -> float:
 
 def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams()) -> RecoverResult:
     """Estimate the radiance an LDR photo clipped off: each clipped blob
-    (:func:`clipped_blobs`) gets the gain ``g = clip(exp(log g), 1, max_gain)`` of the prior
-    (:func:`predicted_log_gain`). A blob's pixels become ``L (1 + (g − 1) f)``, ``f`` their
-    clipped fraction — except a recognised sun (see :class:`RecoverParams`), whose excess
-    energy ``(g − 1) E_clip`` goes, in the blob's colour, into a disc of ``sun_core_deg``
-    at its core, its pixels kept. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
+    (:func:`clipped_blobs`, found on the image area-downsampled to at most ``work_width``
+    columns, the resolution the prior was fitted at) gets the gain
+    ``g = clip(exp(log g − shrink), 1, max_gain)`` of the prior (:func:`predicted_log_gain`).
+    A blob's pixels (at full resolution) become ``L (1 + (g − 1) f)``, ``f`` their clipped
+    fraction — except a recognised sun (see :class:`RecoverParams`): the share
+    ``s = min(1, (sun_disc_radius_deg / r)²)`` of its excess energy ``(g − 1) E_clip`` goes,
+    in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
+    spread over the blob as above. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
     its partly clipped pixels). Domain: ``image`` ``(H, W, 3)`` finite ≥ 0 with clip level
     1, ``clipped`` ``(H, W)`` in [0, 1]; an image with nothing clipped is returned as is.
     """
-    h, w = clipped.shape
-    owner = np.zeros((h, w), dtype=np.int32)
-    if params.method == "none":
-        return RecoverResult(image=image, estimates=(), owner=owner)
-    blobs = clipped_blobs(image, clipped, max_blobs=params.max_blobs)
-    if not blobs:
-        return RecoverResult(image=image, estimates=(), owner=owner)
-    out = np.array(image, dtype=np.float32, copy=True)
     from envlight.detect import LUMA_REC709
 
-    blobs = [b for b in blobs if math.exp(b.cues["log_energy_share"]) >= MIN_MEASURED_SHARE
-             and b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
+    h, w = clipped.shape
+    owner = np.zeros((h, w), dtype=np.int32)
+    nothing = RecoverResult(image=image, estimates=(), owner=owner)
+    if params.method == "none" or not np.any(clipped >= BLOB_CLIPPED):
+        return nothing
+    small_image, small_clipped = image, clipped
+    if w > params.work_width:
+        from envlight.frame import area_downsample
+
+        small_image = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32)
+        small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32)
+    blobs = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs) if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
     if not blobs:
-        return RecoverResult(image=image, estimates=(), owner=owner)
+        return nothing
+    members = _full_resolution_members(blobs, small_clipped.shape, clipped)
+    omega_rows = row_solid_angles(h, w)
+    measured_rgb = [np.sum(image[r, c].astype(np.float64) * omega_rows[r][:, None], axis=0) for r, c in members]
+    measured = [float(m @ LUMA_REC709) for m in measured_rgb]
     gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
-    measured = [float(np.dot(b.irradiance, LUMA_REC709)) for b in blobs]
-    total = sum(m / math.exp(b.cues["log_energy_share"]) for m, b in zip(measured[:1], blobs[:1], strict=True))
-    total += sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))
+    scene_total = float(np.dot(blobs[0].irradiance, LUMA_REC709)) / math.exp(blobs[0].cues["log_energy_share"])  # the photo's Σ Y Ω
+    scale = sum(measured) / max(sum(float(np.dot(b.irradiance, LUMA_REC709)) for b in blobs), 1e-300)  # full- vs work-resolution units
+    total = scene_total * scale + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))
     energy = [g * m for g, m in zip(gains, measured, strict=True)]
     sun_index = None
-    for i in np.argsort(energy)[::-1]:
-        b = blobs[int(i)]
-        ring = math.exp(b.cues["log_ring1"])
-        if (gains[i] >= params.sun_min_gain and ring >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
-                and energy[i] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff):
-            sun_index = int(i)
-        break  # only the most energetic blob can be the sun
-    omega_rows = row_solid_angles(h, w)
+    top = int(np.argmax(energy))  # only the most energetic blob can be the sun
+    b = blobs[top]
+    if (gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
+            and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff):
+        sun_index = top
+    out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
-    for i, (blob, gain) in enumerate(zip(blobs, gains, strict=True)):
-        measured = float(np.dot(blob.irradiance, LUMA_REC709))
-        log_gain = math.log(gain)
-        high = measured * min(math.exp(log_gain + params.range_sigmas * params.prior.sigma), params.max_gain)
-        cues = dict(blob.cues)
+    for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
+        f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
+        share = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2) if kind == "sun" else 0.0
+        out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
+        owner[rows, cols] = i + 1
         if kind == "sun":
-            rows, cols = _core_disc(sun_centre(blob), params.sun_core_deg, h, w)
-            core_omega = float(np.sum(omega_rows[rows]))
-            share = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2)
-            excess = (gain - 1.0) * np.asarray(blob.irradiance, dtype=np.float64)
-            f = clipped[blob.rows, blob.cols][:, None]
-            out[blob.rows, blob.cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
-            out[rows, cols] += (share * excess / max(core_omega, 1e-300)).astype(np.float32)
-            owner[rows, cols] = i + 1
-        else:
-            f = clipped[blob.rows, blob.cols][:, None]
-            out[blob.rows, blob.cols] *= (1.0 + (gain - 1.0) * f).astype(np.float32)
-        owner[blob.rows, blob.cols] = np.where(owner[blob.rows, blob.cols] == 0, i + 1, owner[blob.rows, blob.cols])
-        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured, max(high, measured * gain)), cues=cues))
+            core_rows, core_cols = _core_disc(sun_centre(blob), params.sun_core_deg, h, w)
+            core_omega = float(np.sum(omega_rows[core_rows]))
+            out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
+            owner[core_rows, core_cols] = i + 1
+        high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
+        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)), cues=dict(blob.cues)))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
+
+
+def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each blob's pixels in the full-resolution ``clipped`` map: the connected components of
+    its clipped pixels that overlap the blob (found at ``small_shape``) most."""
+    from envlight.detect import label_regions
+
+    h, w = clipped.shape
+    if (h, w) == tuple(small_shape):
+        return [(b.rows, b.cols) for b in blobs]
+    labels, count = label_regions(clipped >= BLOB_CLIPPED)
+    small = np.zeros(small_shape, dtype=np.int64)
+    for i, b in enumerate(blobs, start=1):
+        small[b.rows, b.cols] = i
+    pixels = np.flatnonzero(labels)
+    rows, cols = np.divmod(pixels, w)
+    component = labels.ravel()[pixels]
+    owner = small[rows * small_shape[0] // h, cols * small_shape[1] // w]
+    votes = np.bincount(component * (len(blobs) + 1) + owner, minlength=(count + 1) * (len(blobs) + 1)).reshape(count + 1, len(blobs) + 1)
+    votes[:, 0] = 0
+    winner = np.where(votes.max(axis=1) > 0, votes.argmax(axis=1), 0)
+    assigned = winner[component]
+    order = np.argsort(assigned, kind="stable")
+    bounds = np.searchsorted(assigned[order], np.arange(len(blobs) + 2))
+    return [(rows[order[bounds[i]:bounds[i + 1]]], cols[order[bounds[i]:bounds[i + 1]]]) for i in range(1, len(blobs) + 1)]
 
 
 def sun_centre(blob: Blob) -> tuple[float, float, float]:
@@ -390,13 +463,15 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     from envlight.detect import luminance
 
     h, w = labels.shape
-    omega = row_solid_angles(h, w)[:, None]
-    added = (luminance(recovered.image).astype(np.float64) - measured_luma) * omega
-    flat = labels.ravel()
-    count = len(lights) and int(labels.max())
-    low = np.bincount(flat, weights=(measured_luma * omega).ravel(), minlength=count + 1)
+    omega_rows = row_solid_angles(h, w)
+    count = int(labels.max()) if lights else 0
+    lit = np.flatnonzero(labels)  # sums over the lights' and the estimates' own pixels only
+    low = np.bincount(labels.ravel()[lit], weights=measured_luma.ravel()[lit] * omega_rows[lit // w], minlength=count + 1)
+    changed = np.flatnonzero(recovered.owner)
+    added = (luminance(recovered.image.reshape(-1, 3)[changed]).astype(np.float64) - measured_luma.ravel()[changed]) * omega_rows[changed // w]
     owners = len(recovered.estimates) + 1
-    share = np.bincount(flat * owners + recovered.owner.ravel(), weights=added.ravel(), minlength=(count + 1) * owners).reshape(count + 1, owners)
+    share = np.bincount(labels.ravel()[changed] * owners + recovered.owner.ravel()[changed], weights=added,
+                        minlength=(count + 1) * owners).reshape(count + 1, owners)
     out = []
     for light in lights:
         by_owner = share[light.label, 1:]

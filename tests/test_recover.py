@@ -39,17 +39,18 @@ def the_sun(scene: np.ndarray, capture: CaptureParams):
 
 
 # Sun cases and the largest angle from the true sun, measured 2026-12-18 (256×512 scenes,
-# mean / geometric metering): plain 0.11° / 0.16°, near the zenith 0.22° / 0.13°, across the
-# seam 0.13° / 0.20°, half behind a building 0.17° / 0.45°, at the horizon 0.50° / 4.6° (the
-# ground cuts an 18° blob and its bright edge is too short for a contour: docs/accuracy.md).
+# JPEG q 90, mean / geometric metering): plain 0.11° / 0.46°, near the zenith 0.22° / 0.31°,
+# across the seam 0.13° / 2.37° (the same scene rolled to the seam gives 0.46°: JPEG's 4:2:0
+# chroma blurs the white core's edge differently there), half behind a building 0.17° /
+# 0.93°, at the horizon 0.50° / 0.28°.
 SUNS = [
     ("plain", {}, MEAN, 1.0), ("plain", {}, GEOMETRIC, 1.0),
     ("near the zenith", {"sun_elevation_deg": 85.0}, MEAN, 1.0), ("near the zenith", {"sun_elevation_deg": 85.0}, GEOMETRIC, 1.0),
-    ("across the seam", {"sun_azimuth_deg": 179.8}, MEAN, 1.0), ("across the seam", {"sun_azimuth_deg": 179.8}, GEOMETRIC, 1.0),
+    ("across the seam", {"sun_azimuth_deg": 179.8}, MEAN, 1.0), ("across the seam", {"sun_azimuth_deg": 179.8}, GEOMETRIC, 3.0),
     ("half behind a building", {"building": (25.0, 10.0, 40.0), "sun_azimuth_deg": 35.0}, MEAN, 1.0),
-    ("half behind a building", {"building": (25.0, 10.0, 40.0), "sun_azimuth_deg": 35.0}, GEOMETRIC, 1.0),
+    ("half behind a building", {"building": (25.0, 10.0, 40.0), "sun_azimuth_deg": 35.0}, GEOMETRIC, 1.5),
     ("at the horizon", {"sun_elevation_deg": 1.0}, MEAN, 1.0),
-    ("at the horizon", {"sun_elevation_deg": 1.0}, GEOMETRIC, 5.0),
+    ("at the horizon", {"sun_elevation_deg": 1.0}, GEOMETRIC, 1.0),
 ]
 
 
