@@ -299,6 +299,14 @@ def _panorama(rig: dict[str, Any], params: ExportParams) -> str | None:
     return params.panorama or (rig.get("input") or {}).get("path")
 
 
+def _provenance(light: dict[str, Any]) -> dict[str, Any]:
+    """Where a light's energy came from, for an exporter's free-form fields: its
+    ``irradiance_source``, and ``kind`` ("sun") and ``irradiance_range`` when present."""
+    record = {"irradiance_source": light.get("irradiance_source", "measured")}
+    record.update({key: light[key] for key in ("kind", "irradiance_range") if key in light})
+    return record
+
+
 def _source(rig: dict[str, Any]) -> dict[str, Any]:
     return {"envlight_version": rig.get("envlight_version"), "input": (rig.get("input") or {}).get("path")}
 
@@ -313,7 +321,8 @@ def export_gltf(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
     ``rotation`` (:func:`quaternion_z_to` of the direction) turns local +Z to the light's
     direction, so the light's local −Z — where a glTF light shines — is ``−direction``.
     ``color`` = irradiance / max, ``intensity`` in lux = luminance × ``scale``
-    (:func:`colour_intensity`). The ambient SH (radiance, envlight basis and frame, × scale)
+    (:func:`colour_intensity`); each light's ``extras`` say where its energy came from
+    (``irradiance_source``, ``kind``, ``irradiance_range``: an estimated sun). The ambient SH (radiance, envlight basis and frame, × scale)
     rides in ``scenes[0].extras.envlight``: glTF has no ratified SH light.
     """
     method = params.intensity or "photometric"
@@ -321,7 +330,7 @@ def export_gltf(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
     for index, light in enumerate(_lights(rig)):
         d = to_gltf(_direction(light))
         colour, intensity = colour_intensity(light["irradiance"], method, params.scale)
-        lights.append({"name": f"light{index}", "type": "directional", "color": colour, "intensity": intensity})
+        lights.append({"name": f"light{index}", "type": "directional", "color": colour, "intensity": intensity, "extras": _provenance(light)})
         nodes.append(
             {
                 "name": f"light{index}",

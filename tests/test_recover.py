@@ -225,3 +225,19 @@ def test_apply_effects_decides_on_the_estimated_energy() -> None:
     panorama = io.Panorama(pixels=photo, path="<p>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0, nonfinite_pixels=0, negative_pixels=0)
     document = rig_document(result, panorama)
     assert apply_effects(document, result.radiance)["effects"]["shadows"]["mode"] == "hard"
+
+
+def test_exports_carry_the_estimated_sun() -> None:
+    """glTF: the sun is the brightest directional light, with the estimated energy and its
+    provenance in the light's extras."""
+    from envlight.export import ExportParams, export_gltf
+
+    scene, _ = sunny_scene()
+    photo, _ = photo_of(scene, MEAN)
+    panorama = io.Panorama(pixels=photo, path="<sunny>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0, nonfinite_pixels=0, negative_pixels=0)
+    document = detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]
+    lights = export_gltf(document, ExportParams())["extensions"]["KHR_lights_punctual"]["lights"]
+    key = max(lights, key=lambda light: light["intensity"])
+    (sun,) = [light for light in document["lights"] if light.get("kind") == "sun"]
+    assert key["extras"] == {"irradiance_source": "estimated", "kind": "sun", "irradiance_range": sun["irradiance_range"]}
+    assert key["intensity"] == pytest.approx(float(np.dot(sun["irradiance"], LUMA_REC709)), rel=1e-6)
