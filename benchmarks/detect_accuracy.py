@@ -57,7 +57,7 @@ def main() -> None:
             thesis = error(hdr, DetectJob(params=thesis_hdr, rig="full"))
             full = error(hdr, DetectJob(rig="full"))
             rig = error(hdr, DetectJob())
-            phone_sh = error(phone, DetectJob(params=DetectParams(max_lights=0)))[0]
+            phone_sh = error(phone, DetectJob(params=DetectParams(max_lights=0, recover="none")))[0]
             phone_rig = error(phone, DetectJob())
             rows.append((name, sh_only, thesis, full, rig, phone_sh, phone_rig))
     print("| scene | SH only | thesis stages (lights) | full rig (lights) | adaptive rig (lights) | phone: SH only | phone: rig (lights) |")
