@@ -38,7 +38,7 @@ from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
 from envlight.detect import LUMA_REC709, at_clip_level, luminance  # noqa: E402
 from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
 from envlight.frame import angular_distance_deg, area_downsample, row_solid_angles  # noqa: E402
-from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs  # noqa: E402
+from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs, share_to_log_gain  # noqa: E402
 
 
 def collect(folder: Path) -> dict[str, np.ndarray]:
@@ -107,35 +107,57 @@ def fitted(data: dict[str, np.ndarray]) -> np.ndarray:
     return np.exp(data["x"][:, FEATURES.index("log_energy_share")]) >= MIN_MEASURED_SHARE
 
 
-def held_out(data: dict[str, np.ndarray], columns: list[int] | None) -> np.ndarray:
-    """Each scene's blobs predicted by the model fitted on the other scenes' blobs."""
+def targets(data: dict[str, np.ndarray], target: str) -> tuple[np.ndarray, np.ndarray]:
+    """What a prior of ``target`` fits, and its weights: the log gain weighted by the blob's
+    true energy share ("log-gain"), or the logit of that share, every blob alike ("logit-share")."""
+    if target == "log-gain":
+        return data["y"], data["weight"]
+    share = np.clip(data["weight"], 1e-6, 1.0 - 1e-6)
+    return np.log(share / (1.0 - share)), np.ones_like(share)
+
+
+def as_log_gain(z: np.ndarray, data: dict[str, np.ndarray], target: str) -> np.ndarray:
+    return z if target == "log-gain" else share_to_log_gain(z, data["x"][:, FEATURES.index("log_energy_share")])
+
+
+def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str = "log-gain") -> np.ndarray:
+    """Each scene's blobs' log gain predicted by the model fitted on the other scenes'
+    blobs; ``target`` "both": the mean of the two models' log gains (the shipped prior)."""
+    if target == "both":
+        return 0.5 * (held_out(data, columns, "log-gain") + held_out(data, columns, "logit-share"))
     pred = np.zeros_like(data["y"])
     x = data["x"][:, columns] if columns is not None else np.zeros((len(data["y"]), 0))
+    y, weight = targets(data, target)
     for scene in np.unique(data["scene"]):
         test = data["scene"] == scene
         train = ~test & fitted(data)
-        beta = fit(x[train], data["y"][train], data["weight"][train])
+        beta = fit(x[train], y[train], weight[train])
         pred[test] = predict(beta, x[test])
-    return pred
+    return as_log_gain(pred, data, target)
 
 
-def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None) -> Prior:
-    """The prior fitted on every scene but ``exclude``, its sigma the held-out RMS log error
-    (energy-weighted) over the fitted scenes' own leave-one-out predictions."""
+def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target: str = "log-gain") -> Prior:
+    """The prior fitted on every scene but ``exclude`` (``target``: one of
+    envlight.recover.PRIOR_TARGETS, or "both", the mean of the two), its sigma the held-out
+    RMS log error (energy-weighted) over the fitted scenes' own leave-one-out predictions."""
     keep = data["scene"] != exclude if exclude is not None else np.ones(len(data["y"]), dtype=bool)
     subset = {k: v[keep] for k, v in data.items()}
     train = fitted(subset)
-    beta = fit(subset["x"][train], subset["y"][train], subset["weight"][train])
-    pred = held_out(subset, list(range(len(FEATURES))))
+    members = []
+    for name in ("log-gain", "logit-share") if target == "both" else (target,):
+        y, weight = targets(subset, name)
+        members.append((name, tuple(float(b) for b in fit(subset["x"][train], y[train], weight[train]))))
+    pred = held_out(subset, list(range(len(FEATURES))), target)
     big = subset["weight"] >= MIN_SHARE
     sigma, _ = scores(pred[big], subset["y"][big], subset["weight"][big])
     label = "all scenes" if exclude is None else f"all scenes but {exclude}"
-    return Prior(coefficients=tuple(float(b) for b in beta), sigma=sigma, provenance=f"clip_prior_fit.py on {label}")
+    return Prior(members=tuple(members), sigma=sigma, provenance=f"clip_prior_fit.py ({target}) on {label}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cache", type=Path, help="read the collected blobs from this .npz, or write them there")
+    parser.add_argument("--target", choices=("both", "log-gain", "logit-share"), default="log-gain", help="what the printed prior models (shipped: log-gain)")
     args = parser.parse_args()
     if args.cache and args.cache.exists():
         data = dict(np.load(args.cache))
@@ -159,10 +181,14 @@ def main() -> None:
     row("constant gain", held_out(data, None))
     for i, name in enumerate(FEATURES):
         row(f"{name} only", held_out(data, [i]))
-    row("all cues (shipped)", held_out(data, list(range(len(FEATURES)))))
-    prior = fit_prior(data)
-    print("fitted on all 28: coefficients (intercept, " + ", ".join(FEATURES) + "), sigma:")
-    print("(" + ", ".join(f"{b:.4g}" for b in prior.coefficients) + f"), sigma={prior.sigma:.3g}")
+    row("all cues, log gain (shipped)", held_out(data, list(range(len(FEATURES)))))
+    row("all cues, logit share", held_out(data, list(range(len(FEATURES))), "logit-share"))
+    row("all cues, mean of both", held_out(data, list(range(len(FEATURES))), "both"))
+    prior = fit_prior(data, target=args.target)
+    print("fitted on all 28 (envlight.recover.PRIOR): members (target, (intercept, " + ", ".join(FEATURES) + ")), sigma:")
+    for name, beta in prior.members:
+        print(f'("{name}", (' + ", ".join(f"{b:.4g}" for b in beta) + ")),")
+    print(f"sigma={prior.sigma:.3g}")
 
 
 if __name__ == "__main__":

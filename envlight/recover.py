@@ -230,10 +230,16 @@ def _contour_centre(edge: np.ndarray, top: int, window_cols: np.ndarray, shape: 
 
 @dataclass(frozen=True)
 class Prior:
-    """A fitted model of a clipped blob's log gain: ``log g = β₀ + Σ βᵢ cueᵢ`` over
-    :data:`FEATURES`, with the held-out RMS of its log error ``sigma`` (the uncertainty)."""
+    """A fitted model of a clipped blob's log gain ``log g``: the mean of linear models over
+    :data:`FEATURES`, ``z = β₀ + Σ βᵢ cueᵢ``, one per ``members`` entry ``(target,
+    coefficients)``, ``target`` in :data:`PRIOR_TARGETS`: "log-gain", ``z = log g``;
+    "logit-share", ``z`` the logit of the blob's share of the scene's true energy, whence
+    ``log g`` by :func:`share_to_log_gain`. The first is fitted weighted by energy, the
+    second every blob alike; the shipped :data:`PRIOR` is the first alone, the best of the
+    three held out on the judged captures (docs/accuracy.md "One photo").
+    ``sigma``: the held-out RMS of the log-gain error (the uncertainty)."""
 
-    coefficients: tuple[float, ...]
+    members: tuple[tuple[str, tuple[float, ...]], ...]
     sigma: float
     provenance: str
 
@@ -243,12 +249,13 @@ class Prior:
 #: blobs holding ≥ 1 % of their scene's true energy, energy-weighted least squares;
 #: ``sigma``: the leave-one-scene-out RMS log error of the same fit.
 PRIOR = Prior(
-    coefficients=(-2.687, 1.32, -0.191, 0.3738, 0.136, -0.2717, -0.8054, -1.439),
+    members=(("log-gain", (-2.687, 1.32, -0.191, 0.3738, 0.136, -0.2717, -0.8054, -1.439)),),
     sigma=1.36,
     provenance="benchmarks/clip_prior_fit.py, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
 
 METHODS = ("prior", "none")
+PRIOR_TARGETS = ("log-gain", "logit-share")
 
 
 @dataclass(frozen=True)
@@ -309,8 +316,10 @@ class RecoverParams:
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
             raise ParameterError(f"work_width={self.work_width!r} must be an integer >= 16")
-        if len(self.prior.coefficients) != len(FEATURES) + 1:
-            raise ParameterError(f"prior.coefficients must have {len(FEATURES) + 1} values; got {len(self.prior.coefficients)}")
+        for target, coefficients in self.prior.members:
+            check_choice("prior target", target, PRIOR_TARGETS)
+            if len(coefficients) != len(FEATURES) + 1:
+                raise ParameterError(f"prior coefficients must have {len(FEATURES) + 1} values; got {len(coefficients)}")
 
 
 @dataclass(frozen=True)
@@ -336,9 +345,25 @@ class RecoverResult:
 
 
 def predicted_log_gain(blob: Blob, prior: Prior = PRIOR) -> float:
-    """``log g = β₀ + Σ βᵢ cueᵢ`` (the prior's linear model of the log gain); range: real."""
-    beta = np.asarray(prior.coefficients, dtype=np.float64)
-    return float(beta[0] + blob.feature_vector() @ beta[1:])
+    """The prior's log gain of ``blob``: the mean over its members of ``z`` (a log-gain
+    member) or of the gain implied by the predicted share (:func:`share_to_log_gain`);
+    range: real."""
+    x = blob.feature_vector()
+    values = []
+    for target, coefficients in prior.members:
+        beta = np.asarray(coefficients, dtype=np.float64)
+        z = float(beta[0] + x @ beta[1:])
+        values.append(z if target == "log-gain" else float(share_to_log_gain(z, blob.cues["log_energy_share"])))
+    return float(np.mean(values))
+
+
+def share_to_log_gain(logit_share: float | np.ndarray, log_measured_share: float | np.ndarray) -> float | np.ndarray:
+    """``log g`` that raises a blob of measured share ``m`` alone to share ``s``:
+    ``g = s (1 − m) / (m (1 − s))``, ``s = 1 / (1 + e^−z)``, in logs
+    ``log g = z − log m + log(1 − m)`` (exact: ``log(s / (1 − s)) = z``). Domain: real ``z``,
+    ``log m`` < 0; range: real."""
+    m = np.exp(np.minimum(log_measured_share, -1e-12))
+    return logit_share - log_measured_share + np.log1p(-m)
 
 
 def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams()) -> RecoverResult:

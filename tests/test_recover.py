@@ -241,3 +241,13 @@ def test_exports_carry_the_estimated_sun() -> None:
     (sun,) = [light for light in document["lights"] if light.get("kind") == "sun"]
     assert key["extras"] == {"irradiance_source": "estimated", "kind": "sun", "irradiance_range": sun["irradiance_range"]}
     assert key["intensity"] == pytest.approx(float(np.dot(sun["irradiance"], LUMA_REC709)), rel=1e-6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-12.0, 12.0), st.floats(1e-6, 0.9))
+def test_share_to_log_gain_raises_the_blob_to_the_share(logit: float, measured: float) -> None:
+    from envlight.recover import share_to_log_gain
+
+    g = math.exp(float(share_to_log_gain(logit, math.log(measured))))
+    share = g * measured / (1.0 - measured + g * measured)  # the blob raised by g, the rest as measured
+    assert share == pytest.approx(1.0 / (1.0 + math.exp(-logit)), rel=1e-9, abs=1e-12)
