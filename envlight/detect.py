@@ -178,8 +178,9 @@ class Light:
     #: "sun" for a recognised sun, else None.
     kind: str | None = None
     #: For an "estimated" light: its luminance irradiance bounds ``(low, high)`` (low = the
-    #: clipped measure) and the cues of the estimate (:class:`envlight.recover.Estimate`).
-    irradiance_range: tuple[float, float] | None = None
+    #: clipped measure) and the cues of the estimate (:class:`envlight.recover.Estimate`);
+    #: for a clipped light no cue estimated, ``(low, None)``: a lower bound only.
+    irradiance_range: tuple[float, float | None] | None = None
     cues: dict[str, float] | None = None
 
     @property
@@ -716,7 +717,7 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     candidates, records = _find_regions(luma, n, params, grow)
     count = int(candidates.max()) if candidates.size else 0
     lights = light_properties(image, luma, candidates, count, clipped=clipped, cct_method=None)  # CCT of the kept ones below
-    if recovered is not None and recovered.estimates:
+    if recovered is not None:
         from envlight.recover import annotate_lights
 
         lights = annotate_lights(lights, candidates, recovered, measured_luma)

@@ -481,15 +481,16 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     in luminance (low: ``Σ Y Ω`` of the photo's own pixels, the clipped measure — for a sun's
     light, its whole blob's, at most the estimate; high: low plus the added energy scaled to
     the estimate's upper bound), the dominant estimate's
-    ``cues`` (its gain among them) and ``kind`` "sun" for a recognised sun's light.
-    ``measured_luma``: ``(H, W)`` luminance of the image before recovery."""
+    ``cues`` (its gain among them) and ``kind`` "sun" for a recognised sun's light; a light
+    with clipped pixels that no estimate reached gets ``irradiance_range`` ``(E, None)``, a
+    lower bound only. ``measured_luma``: ``(H, W)`` luminance of the image before recovery."""
     from dataclasses import replace
 
     from envlight.detect import luminance
 
     h, w = labels.shape
     omega_rows = row_solid_angles(h, w)
-    count = int(labels.max()) if lights else 0
+    count = int(labels.max()) if lights and labels.size else 0
     lit = np.flatnonzero(labels)  # sums over the lights' and the estimates' own pixels only
     low = np.bincount(labels.ravel()[lit], weights=measured_luma.ravel()[lit] * omega_rows[lit // w], minlength=count + 1)
     changed = np.flatnonzero(recovered.owner)
@@ -501,7 +502,8 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     for light in lights:
         by_owner = share[light.label, 1:]
         if not by_owner.size or not float(np.max(by_owner)) > 0.0:
-            out.append(light)
+            # clipped, but no cue said anything (too small, no surroundings): a lower bound only
+            out.append(replace(light, irradiance_range=(light.irradiance_luminance, None)) if light.clipped_fraction > 0.0 else light)
             continue
         estimate = recovered.estimates[int(np.argmax(by_owner))]
         value = light.irradiance_luminance

@@ -56,7 +56,7 @@ def light_to_dict(light: Light, *, scale_u: float = 1.0, scale_v: float = 1.0) -
     if light.kind is not None:
         record["kind"] = light.kind
     if light.irradiance_range is not None:
-        record["irradiance_range"] = [round_sig(v) for v in light.irradiance_range]
+        record["irradiance_range"] = [None if v is None else round_sig(v) for v in light.irradiance_range]
     if light.cues is not None:
         record["cues"] = {name: round_sig(value, 4) for name, value in light.cues.items()}
     if light.cct.reason is not None:

@@ -251,3 +251,15 @@ def test_share_to_log_gain_raises_the_blob_to_the_share(logit: float, measured: 
     g = math.exp(float(share_to_log_gain(logit, math.log(measured))))
     share = g * measured / (1.0 - measured + g * measured)  # the blob raised by g, the rest as measured
     assert share == pytest.approx(1.0 / (1.0 + math.exp(-logit)), rel=1e-9, abs=1e-12)
+
+
+def test_a_clipped_light_no_cue_reaches_keeps_a_lower_bound_only() -> None:
+    """A clipped glint holding < 0.1 % of the photo's energy is not estimated: its light says
+    its irradiance is a lower bound, ``irradiance_range`` [E, null]."""
+    image = textured_background(64, 128, level=0.4)
+    image[20, 40] = 1.0  # one clipped pixel
+    (light,) = [light for light in detect(image, DetectParams(), clip_level=1.0).lights if light.clipped_fraction > 0]
+    assert light.irradiance_source == "measured" and light.irradiance_range == (light.irradiance_luminance, None)
+    from envlight.rig import light_to_dict
+
+    assert light_to_dict(light)["irradiance_range"][1] is None
