@@ -702,8 +702,31 @@ def read_exposure_time(path: str | os.PathLike[str]) -> float | None:
 # --------------------------------------------------------------------------- writing
 
 
+def _creation_mode() -> int:
+    """The mode ``open()`` gives a new file: 0o666 less the process's umask.
+
+    Read from ``/proc/self/status`` where Linux shows it (race-free); elsewhere set and
+    restored, the brief value being the private 0o077, so a file another thread creates
+    meanwhile is never more open than its caller asked.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
-    """Run ``write(tmp_path)`` then rename onto ``path``; no partial file on any failure."""
+    """Run ``write(tmp_path)`` then rename onto ``path``; no partial file on any failure.
+
+    The file gets the mode a plain ``open()`` would give it (the caller's umask applied),
+    not the temporary file's private 0600.
+    """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     try:
@@ -717,6 +740,7 @@ def _atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) ->
         raise OutputError(f"{path}: cannot write here ({exc.strerror or _short(exc)})") from None
     try:
         write(tmp)
+        os.chmod(tmp, _creation_mode())
         os.replace(tmp, path)
     except BaseException as exc:
         try:

@@ -165,6 +165,25 @@ def test_detect_writes_contract_artefacts(tmp_path, pano_file, capsys):
     assert mask.shape == (64, 128) and set(np.unique(mask)) == {0, 1}
 
 
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_artefacts_get_the_callers_umask(tmp_path, pano_file, capsys, umask):
+    # the atomic writer's temporary file is private (0600); the artefact must not stay so
+    import os
+    import stat
+
+    previous = os.umask(umask)
+    try:
+        code, _, err = _run(["-q", "detect", str(pano_file), "-o", str(tmp_path / "out"), "--keep-stages"], capsys)
+        assert code == 0, err
+        io.write_hdr(tmp_path / "out" / "pano.hdr", _scene())
+        io.write_bytes(tmp_path / "out" / "export.txt", b"x")
+    finally:
+        os.umask(previous)
+    files = sorted(p for p in (tmp_path / "out").rglob("*") if p.is_file())
+    assert {p.name for p in files} >= {"lights.json", "mask.png", "overlay.jpg", "luminance.exr", "regions.json", "pano.hdr", "export.txt"}
+    assert {p.name: oct(stat.S_IMODE(p.stat().st_mode)) for p in files} == {p.name: oct(0o666 & ~umask) for p in files}
+
+
 def test_detect_json_stdout_is_deterministic(tmp_path, pano_file, capsys):
     code, first, _ = _run(["-q", "detect", str(pano_file), "-o", str(tmp_path / "a"), "--json", "-"], capsys)
     code2, second, _ = _run(["-q", "detect", str(pano_file), "-o", str(tmp_path / "b"), "--json", "-"], capsys)
