@@ -1,22 +1,32 @@
-"""Benchmark ``envlight detect``: per-stage times at 1K/2K/4K/8K and peak RSS.
+"""Benchmark ``envlight detect`` and friends as whole processes: time, peak RSS, start-up.
 
-Run: ``python benchmarks/detect_bench.py [--repeat 5] [--sizes 1024,2048,4096,8192]``
+Run: ``python benchmarks/detect_bench.py [--repeat 7] [--parts jpeg,help,hdr,cubemap,batch,stages]``
 
-For each width it makes an sRGB JPEG (quality 90) by upscaling a corpus panorama, then
-measures, side by side in one run, medians over ``--repeat`` runs:
+Every figure is measured side by side in one run (interleaved, so a change in the machine's
+load hits both sides of a ratio alike); medians over ``--repeat`` runs. Children are started
+from a small launcher process (:data:`LAUNCHER`) that reports their wall time and peak RSS
+(``ru_maxrss`` from ``os.wait4``); for ``-j N`` it also samples the summed RSS of the whole
+process tree (``/proc``) every 5 ms. Inputs are made from corpus ``sunrise.exr`` upscaled to
+8192 × 4096: ``smooth`` (as upscaled; decodes fast, a harsh baseline) and ``grain`` (plus
+Gaussian noise of σ = 6 codes, like a phone's sensor noise: a 4× larger file), sRGB JPEG q90.
 
-* in process: ``cv2.imread`` alone, then each step of the detect path (read: decode,
-  linearise and area-downsample to the analysis width; detect with effects; artefacts);
-* whole process: ``envlight detect X.jpg`` as a subprocess vs a subprocess that only does
-  ``cv2.imread`` of the same file (both pay interpreter start-up), with each child's peak
-  RSS (``ru_maxrss`` from ``os.wait4``) against the size of the float32 image. Both children
-  get the caller's environment: the envlight CLI sets ``OPENBLAS_NUM_THREADS=1`` for itself
-  (unless set), the imread script runs as a user would type it; the baseline is also timed
-  with ``OPENBLAS_NUM_THREADS=1`` (numpy's BLAS threads slow the bare script's start-up).
+Parts (issue 16's targets):
 
-This process itself runs numpy with one BLAS thread, as the CLI does.
+* ``jpeg``: ``envlight detect`` with defaults on each 8K JPEG: peak RSS, and the *marginal*
+  time (minus the same command on a 256 × 128 JPEG) against the marginal time of
+  ``python -c "import cv2; cv2.imread(X)"`` (minus the same on the small JPEG); also
+  ``--quality best``;
+* ``help``: ``envlight --help`` and ``envlight detect --help`` against ``python -c pass``;
+* ``hdr``: ``envlight detect`` on the 8K image as float EXR (ZIP) and as Radiance ``.hdr``:
+  peak RSS against one float32 copy of the image (and against a process that only imports
+  numpy/cv2/OpenEXR, the interpreter's share);
+* ``cubemap``: ``envlight cubemap`` of the 8K EXR (2048-px faces, half hcross): peak RSS
+  against one float32 copy of the panorama plus the float32 faces;
+* ``batch``: ``envlight detect -j 2`` on a folder of four 8K JPEGs: the tree's peak summed
+  RSS against 2 × the single-file figure + 100 MB;
+* ``stages``: in process, ``cv2.imread`` then the detect path's steps on the smooth 8K JPEG.
 
-Prints a Markdown table (paste it into docs/performance.md).
+Prints Markdown tables (paste them into docs/performance.md).
 """
 
 from __future__ import annotations
@@ -34,21 +44,217 @@ USER_ENV = dict(os.environ)  # what the children get
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads: as the CLI runs
 
 import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from envlight import io  # noqa: E402
 from envlight.draw import display_image  # noqa: E402
-from envlight.jobs import DetectJob, detect_panorama, read_for_detect, write_detect_artefacts  # noqa: E402
+
+MB = 2**20
+WIDTH = 8192
+
+#: Runs a command and prints its wall time, peak RSS and exit status; with ``--tree`` first,
+#: also the peak of the summed RSS of the command's process tree (sampled every 5 ms). The
+#: command is started from this small process, not from the benchmark itself: a child forked
+#: from a parent holding large arrays reports the parent's RSS as its own ru_maxrss.
+LAUNCHER = r"""
+import os, subprocess, sys, time
+tree = sys.argv[1] == "--tree"
+args = sys.argv[2:] if tree else sys.argv[1:]
+page = os.sysconf("SC_PAGE_SIZE")
+
+def descendants(pid):
+    found, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        found.append(p)
+        try:
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as fh:
+                    todo.extend(int(c) for c in fh.read().split())
+        except OSError:
+            pass
+    return found
+
+def rss(pid):
+    try:
+        with open(f"/proc/{pid}/statm") as fh:
+            return int(fh.read().split()[1]) * page
+    except OSError:
+        return 0
+
+start = time.perf_counter()
+proc = subprocess.Popen(args, stdout=subprocess.DEVNULL)
+peak_tree = 0
+while tree:
+    pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+    if pid:
+        break
+    peak_tree = max(peak_tree, sum(rss(p) for p in descendants(proc.pid)))
+    time.sleep(0.005)
+else:
+    _, status, usage = os.wait4(proc.pid, 0)
+print(time.perf_counter() - start, usage.ru_maxrss * 1024, status, peak_tree)
+"""
 
 
-def make_jpeg(width: int, folder: Path) -> Path:
+def child(args: list[str], *, tree: bool = False) -> tuple[float, int, int]:
+    """Wall time (s), peak RSS (bytes) and, with ``tree``, the peak summed RSS of its process
+    tree (bytes) of one child process (see :data:`LAUNCHER`)."""
+    launcher = [sys.executable, "-c", LAUNCHER] + (["--tree"] if tree else [])
+    out = subprocess.run([*launcher, *args], capture_output=True, text=True, check=True, env=USER_ENV)
+    elapsed, rss, status, peak_tree = out.stdout.split()
+    if int(status) != 0:
+        raise RuntimeError(f"{args} failed: {out.stderr}")
+    return float(elapsed), int(rss), int(peak_tree)
+
+
+def envlight_command() -> list[str]:
+    """The installed ``envlight`` console script beside this interpreter (as a user runs it),
+    else ``python -m envlight``."""
+    script = Path(sys.executable).parent / "envlight"
+    return [str(script)] if script.exists() else [sys.executable, "-m", "envlight"]
+
+
+def upscaled(width: int) -> np.ndarray:
     source = io.read_panorama(ROOT / "fixtures" / "corpus" / "sunrise.exr").pixels
-    big = cv2.resize(source, (width, width // 2), interpolation=cv2.INTER_LINEAR)
-    path = folder / f"pano_{width}.jpg"
-    cv2.imwrite(str(path), cv2.cvtColor(display_image(big), cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    return cv2.resize(source, (width, width // 2), interpolation=cv2.INTER_LINEAR)
+
+
+def write_jpeg(path: Path, linear: np.ndarray, *, grain: float = 0.0) -> Path:
+    codes = display_image(linear)
+    if grain:
+        noise = np.random.default_rng(16).normal(0.0, grain, codes.shape).astype(np.float32)
+        codes = np.clip(codes + noise, 0, 255).astype(np.uint8)
+    cv2.imwrite(str(path), cv2.cvtColor(codes, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
     return path
+
+
+def make_inputs(folder: Path) -> dict[str, Path]:
+    big = upscaled(WIDTH)
+    inputs = {
+        "smooth": write_jpeg(folder / "smooth_8k.jpg", big),
+        "grain": write_jpeg(folder / "grain_8k.jpg", big, grain=6.0),
+        "tiny": write_jpeg(folder / "tiny.jpg", cv2.resize(big, (256, 128), interpolation=cv2.INTER_AREA)),
+        "exr": folder / "pano_8k.exr",
+        "hdr": folder / "pano_8k.hdr",
+    }
+    io.write_exr(inputs["exr"], big, dtype="float")
+    io.write_hdr(inputs["hdr"], big)
+    return inputs
+
+
+def median(values: list[float]) -> float:
+    return statistics.median(values)
+
+
+def part_jpeg(inputs: dict[str, Path], folder: Path, repeat: int) -> list[str]:
+    envlight = envlight_command()
+
+    def detect(path: Path, *extra: str) -> list[str]:
+        return [*envlight, "-q", "detect", str(path), "-o", str(folder / "out"), *extra]
+
+    def imread(path: Path) -> list[str]:
+        return [sys.executable, "-c", f"import cv2; cv2.imread({str(path)!r})"]
+
+    runs: dict[str, list[tuple[float, int, int]]] = {}
+    commands = {"detect tiny": detect(inputs["tiny"]), "imread tiny": imread(inputs["tiny"])}
+    for kind in ("smooth", "grain"):
+        commands[f"detect {kind}"] = detect(inputs[kind])
+        commands[f"imread {kind}"] = imread(inputs[kind])
+        commands[f"best {kind}"] = detect(inputs[kind], "--quality", "best")
+    for _ in range(repeat):
+        for name, args in commands.items():
+            runs.setdefault(name, []).append(child(args))
+    t = {name: median([r[0] for r in values]) for name, values in runs.items()}
+    m = {name: median([r[1] for r in values]) / MB for name, values in runs.items()}
+    float_mb = WIDTH * WIDTH // 2 * 3 * 4 / MB
+    lines = [
+        "| 8K JPEG | file | detect | detect, 256 px JPEG | imread | imread, 256 px JPEG | marginal detect / marginal imread "
+        "| peak RSS (target ≤ 400 MB) | `--quality best` peak RSS | `--quality best` time |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for kind in ("smooth", "grain"):
+        ratio = (t[f"detect {kind}"] - t["detect tiny"]) / (t[f"imread {kind}"] - t["imread tiny"])
+        lines.append(
+            f"| {kind} | {inputs[kind].stat().st_size / MB:.1f} MB | {t[f'detect {kind}']:.2f} s | {t['detect tiny']:.2f} s "
+            f"| {t[f'imread {kind}']:.2f} s | {t['imread tiny']:.2f} s | **{ratio:.2f}×** | **{m[f'detect {kind}']:.0f} MB** "
+            f"| {m[f'best {kind}']:.0f} MB ({m[f'best {kind}'] / float_mb:.2f}× the float32 image) | {t[f'best {kind}']:.2f} s |"
+        )
+    lines.append(f"\nsmall-JPEG detect peak RSS: {m['detect tiny']:.0f} MB (the interpreter and libraries); float32 8K image: {float_mb:.0f} MB")
+    return lines
+
+
+def part_help(repeat: int) -> list[str]:
+    envlight = envlight_command()
+    commands = {
+        "python -c pass": [sys.executable, "-c", "pass"],
+        "envlight --help": [*envlight, "--help"],
+        "envlight detect --help": [*envlight, "detect", "--help"],
+    }
+    runs: dict[str, list[float]] = {}
+    for _ in range(repeat):
+        for name, args in commands.items():
+            runs.setdefault(name, []).append(child(args)[0])
+    base = median(runs["python -c pass"])
+    lines = ["| command | median | ÷ `python -c pass` (target ≤ 3×) |", "|---|---|---|"]
+    for name, values in runs.items():
+        lines.append(f"| `{name}` | {median(values) * 1000:.0f} ms | {median(values) / base:.2f}× |")
+    return lines
+
+
+def part_hdr(inputs: dict[str, Path], folder: Path, repeat: int) -> list[str]:
+    envlight = envlight_command()
+    float_mb = WIDTH * WIDTH // 2 * 3 * 4 / MB
+    faces_mb = 6 * (WIDTH // 4) ** 2 * 3 * 4 / MB
+    commands = {
+        "detect EXR": [*envlight, "-q", "detect", str(inputs["exr"]), "-o", str(folder / "out")],
+        "detect HDR": [*envlight, "-q", "detect", str(inputs["hdr"]), "-o", str(folder / "out")],
+        "cubemap EXR": [*envlight, "-q", "cubemap", str(inputs["exr"]), "-o", str(folder / "cube.exr")],
+        "imports only": [sys.executable, "-c", "import numpy, cv2, OpenEXR, colour"],
+    }
+    runs: dict[str, list[tuple[float, int, int]]] = {}
+    for _ in range(repeat):
+        for name, args in commands.items():
+            runs.setdefault(name, []).append(child(args))
+    t = {name: median([r[0] for r in values]) for name, values in runs.items()}
+    m = {name: median([r[1] for r in values]) / MB for name, values in runs.items()}
+    lines = [
+        f"| 8K float input ({float_mb:.0f} MB as float32) | time | peak RSS | ÷ float32 image | target |",
+        "|---|---|---|---|---|",
+        f"| `detect` EXR (float, ZIP; {inputs['exr'].stat().st_size / MB:.0f} MB file) | {t['detect EXR']:.2f} s | {m['detect EXR']:.0f} MB | **{m['detect EXR'] / float_mb:.2f}×** | ≤ 1.5× |",
+        f"| `detect` Radiance .hdr ({inputs['hdr'].stat().st_size / MB:.0f} MB file) | {t['detect HDR']:.2f} s | {m['detect HDR']:.0f} MB | **{m['detect HDR'] / float_mb:.2f}×** | ≤ 1.5× |",
+        f"| `cubemap` EXR → 2048-px half hcross | {t['cubemap EXR']:.2f} s | {m['cubemap EXR']:.0f} MB "
+        f"| **{m['cubemap EXR'] / (float_mb + faces_mb):.2f}×** of image + float32 faces ({float_mb + faces_mb:.0f} MB) | ≤ 2× |",
+        f"| `python -c 'import numpy, cv2, OpenEXR, colour'` | {t['imports only']:.2f} s | {m['imports only']:.0f} MB | {m['imports only'] / float_mb:.2f}× | |",
+    ]
+    return lines
+
+
+def part_batch(inputs: dict[str, Path], folder: Path, repeat: int, jobs: int = 2, files: int = 4) -> list[str]:
+    envlight = envlight_command()
+    batch = folder / "batch"
+    batch.mkdir(exist_ok=True)
+    for i in range(files):
+        target = batch / f"pano{i}.jpg"
+        if not target.exists():
+            os.link(inputs["grain" if i % 2 else "smooth"], target)
+    single, tree, tree_serial, times = [], [], [], []
+    for _ in range(repeat):
+        single.append(max(child([*envlight, "-q", "detect", str(inputs[k]), "-o", str(folder / "out")])[1] for k in ("smooth", "grain")))
+        t, _, peak = child([*envlight, "-q", "detect", str(batch), "-j", str(jobs), "-o", str(folder / "batch-out")], tree=True)
+        tree.append(peak)
+        times.append(t)
+        tree_serial.append(child([*envlight, "-q", "detect", str(batch), "-o", str(folder / "batch-out")], tree=True)[2])
+    one, total = median(single) / MB, median(tree) / MB
+    return [
+        f"| `detect -j {jobs}` on {files} 8K JPEGs | time | peak summed RSS of the process tree | single-file peak RSS | target {jobs} × single + 100 MB |",
+        "|---|---|---|---|---|",
+        f"| | {median(times):.2f} s | **{total:.0f} MB** | {one:.0f} MB | {jobs * one + 100:.0f} MB |",
+        f"\n(the same folder with `-j 1`: {median(tree_serial) / MB:.0f} MB)",
+    ]
 
 
 def timed(fn, repeat: int) -> tuple[float, object]:
@@ -57,82 +263,53 @@ def timed(fn, repeat: int) -> tuple[float, object]:
         start = time.perf_counter()
         result = fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times), result
+    return median(times), result
 
 
-#: Runs a command and prints its wall time and peak RSS. The command is started from this
-#: small process, not from the benchmark itself: a child forked from a parent holding large
-#: arrays reports the parent's RSS as its own ru_maxrss (measured: 2.9 GB for the 8K detect,
-#: where /usr/bin/time -f %M gave 0.33 GB for an 8K JPEG detect at the time).
-LAUNCHER = """
-import os, subprocess, sys, time
-start = time.perf_counter()
-proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)
-_, status, usage = os.wait4(proc.pid, 0)
-print(time.perf_counter() - start, usage.ru_maxrss * 1024, status)
-"""
+def part_stages(inputs: dict[str, Path], folder: Path, repeat: int) -> list[str]:
+    from envlight.jobs import DetectJob, detect_panorama, read_for_detect, write_detect_artefacts
 
-
-def child(args: list[str], env: dict[str, str] | None = None) -> tuple[float, int]:
-    """Wall time (s) and peak RSS (bytes) of one child process (see :data:`LAUNCHER`)."""
-    out = subprocess.run([sys.executable, "-c", LAUNCHER, *args], capture_output=True, text=True, check=True, env=env or USER_ENV)
-    elapsed, rss, status = out.stdout.split()
-    if int(status) != 0:
-        raise RuntimeError(f"{args} failed: {out.stderr}")
-    return float(elapsed), int(rss)
-
-
-def measure(width: int, folder: Path, repeat: int) -> dict[str, float]:
-    """Side-by-side medians for one panorama width."""
-    path = make_jpeg(width, folder)
-    job = DetectJob()
-    whole, rss, base, base_blas1 = [], [], [], []
-    imread = [sys.executable, "-c", f"import cv2; cv2.imread({str(path)!r})"]
-    for _ in range(repeat):  # first, while this process is small; interleaved, so load changes hit both alike
-        t, r = child([sys.executable, "-m", "envlight", "-q", "detect", str(path), "-o", str(folder / "cli")])
-        whole.append(t)
-        rss.append(r)
-        base.append(child(imread)[0])
-        base_blas1.append(child(imread, env={**USER_ENV, "OPENBLAS_NUM_THREADS": "1"})[0])
+    path, job = inputs["smooth"], DetectJob()
     t_imread, _ = timed(lambda: cv2.imread(str(path)), repeat)
     t_read, (pano, metadata) = timed(lambda: read_for_detect(path, job), repeat)
     detect_panorama(pano, job, metadata)  # warm-up (first CCT call builds the Planck table)
     t_detect, (image, result, document) = timed(lambda: detect_panorama(pano, job, metadata), repeat)
-    t_write, _ = timed(lambda: write_detect_artefacts(folder / f"out_{width}", image, result, document, job), repeat)
-    float_bytes = width * (width // 2) * 3 * 4
-    return {
-        "width": width,
-        "imread": t_imread,
-        "read": t_read,
-        "detect": t_detect,
-        "write": t_write,
-        "inproc_ratio": (t_read + t_detect + t_write) / t_imread,
-        "whole": statistics.median(whole),
-        "whole_imread": statistics.median(base),
-        "whole_ratio": statistics.median(w / b for w, b in zip(whole, base)),
-        "whole_imread_blas1": statistics.median(base_blas1),
-        "whole_ratio_blas1": statistics.median(w / b for w, b in zip(whole, base_blas1)),
-        "rss_mb": statistics.median(rss) / 2**20,
-        "rss_ratio": statistics.median(rss) / float_bytes,
-    }
+    t_write, _ = timed(lambda: write_detect_artefacts(folder / "stages", image, result, document, job), repeat)
+    return [
+        "| smooth 8K JPEG, in process | cv2.imread | read (decode, linearise, downsample) | detect + effects | write artefacts | sum / imread |",
+        "|---|---|---|---|---|---|",
+        f"| | {t_imread * 1000:.0f} ms | {t_read * 1000:.0f} ms | {t_detect * 1000:.0f} ms | {t_write * 1000:.0f} ms | {(t_read + t_detect + t_write) / t_imread:.2f}× |",
+    ]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--sizes", default="1024,2048,4096,8192")
+    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--parts", default="jpeg,help,hdr,cubemap,batch,stages")
     args = parser.parse_args()
+    parts = args.parts.split(",")
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [measure(int(s), Path(tmp), args.repeat) for s in args.sizes.split(",")]
-    print("| width | cv2.imread | read (decode, linearise, downsample) | detect + effects | write artefacts | in-process / imread "
-          "| whole process | imread process | whole / imread | imread process, 1 BLAS thread | whole / that | peak RSS | RSS / float32 image |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(
-            f"| {r['width']} | {r['imread']*1000:.0f} ms | {r['read']*1000:.0f} ms | {r['detect']*1000:.0f} ms | {r['write']*1000:.0f} ms "
-            f"| {r['inproc_ratio']:.2f}× | {r['whole']:.2f} s | {r['whole_imread']:.2f} s | {r['whole_ratio']:.2f}× "
-            f"| {r['whole_imread_blas1']:.2f} s | {r['whole_ratio_blas1']:.2f}× | {r['rss_mb']:.0f} MB | {r['rss_ratio']:.2f}× |"
-        )
+        folder = Path(tmp)
+        inputs = make_inputs(folder)
+        print(f"load average before: {os.getloadavg()[0]:.1f}; command: python benchmarks/detect_bench.py --repeat {args.repeat} --parts {args.parts}")
+        for name in parts:
+            if name == "jpeg":
+                lines = part_jpeg(inputs, folder, args.repeat)
+            elif name == "help":
+                lines = part_help(args.repeat * 3)
+            elif name in ("hdr", "cubemap"):
+                if "hdr" in parts and name == "cubemap":
+                    continue  # measured with hdr
+                lines = part_hdr(inputs, folder, args.repeat)
+            elif name == "batch":
+                lines = part_batch(inputs, folder, max(1, args.repeat // 2))
+            elif name == "stages":
+                lines = part_stages(inputs, folder, args.repeat)
+            else:
+                raise SystemExit(f"unknown part {name!r}")
+            print(f"\n### {name}\n")
+            print("\n".join(lines), flush=True)
+        print(f"\nload average after: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
