@@ -33,8 +33,11 @@ class DetectJob:
     keep_stages: bool = False
     images: bool = True  # write mask.png and overlay.jpg
     #: decode JPEGs at 1/2, 1/4 or 1/8 size in the DCT domain, as far as the result is
-    #: still ≥ analysis_width wide (see :func:`decode_reduction`, io.read_panorama's bias note)
-    fast_decode: bool = False
+    #: still ≥ analysis_width wide (see :func:`decode_reduction`, io.read_panorama's bias
+    #: note): on by default since issue 16 (an 8K JPEG decoded at 2048 columns: a quarter of
+    #: the decode's time and none of its 96 MB; no error added, docs/accuracy.md);
+    #: ``analysis_width=None`` (``--quality best``) decodes every pixel
+    fast_decode: bool = True
     #: Photo-sphere metadata and the sun (docs/sun.md): read the file's GPano XMP / EXIF,
     #: command-line overrides (envlight.metadata.PhotoOverrides), ``--yaw`` in degrees,
     #: and envlight.sun.SunParams (None = defaults). Recorded in the ``metadata``/``sun``
@@ -70,8 +73,9 @@ class DetectJob:
 #: Pareto front of benchmarks/accuracy.py (figures in docs/accuracy.md). ``balanced`` is
 #: the default and equals the plain defaults; explicit options override a preset.
 QUALITY_PRESETS: dict[str, dict[str, Any]] = {
-    # JPEG decoded at 1/2-1/8 size in the DCT domain, analysed at 512 columns (0.7°/px)
-    "fast": {"analysis_width": 512, "fast_decode": True},
+    # JPEG decoded at 1/2-1/8 size in the DCT domain (as every preset with an analysis
+    # width), analysed at 512 columns (0.7°/px)
+    "fast": {"analysis_width": 512},
     "balanced": {"analysis_width": DEFAULT_ANALYSIS_WIDTH},
     # every input pixel analysed, up to 16 lights, none folded (the adaptive step only
     # merges and suppresses what lowers the error, then fits the HDR rig: docs/effects.md),
