@@ -5,3 +5,7 @@ Importing the package is cheap; heavy libraries load inside the functions that n
 """
 
 __version__ = "0.1.0"
+
+#: Default guard against decompression bombs: a 16K x 8K panorama (``--max-pixels``; here, not
+#: in :mod:`envlight.io`, so the command line can show it without loading numpy).
+DEFAULT_MAX_PIXELS = 16384 * 8192

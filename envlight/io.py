@@ -24,13 +24,12 @@ from typing import Any
 
 import numpy as np
 
+from envlight import DEFAULT_MAX_PIXELS
 from envlight.errors import ImageShapeError, InputError, OutputError, ParameterError, check_choice
 
 LDR_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff")
 HDR_SUFFIXES = (".exr", ".hdr", ".pic")
 SUPPORTED_SUFFIXES = LDR_SUFFIXES + HDR_SUFFIXES
-#: Default guard against decompression bombs: a 16K x 8K panorama.
-DEFAULT_MAX_PIXELS = 16384 * 8192
 HALF_MAX = 65504.0
 #: JPEG DCT-domain decode reductions accepted by :func:`read_panorama`.
 REDUCE_FACTORS = (1, 2, 4, 8)

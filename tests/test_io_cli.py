@@ -230,12 +230,61 @@ def test_run_manifest_and_caching(tmp_path, pano_file, capsys):
     assert code == 0 and "ran detect" in err
 
 
-def test_help_and_version_are_fast_imports():
-    code = "import sys, envlight.cli as c\ntry:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\nprint('HEAVY', [m for m in ('colour', 'cv2', 'OpenEXR') if m in sys.modules])"
+@pytest.mark.parametrize("args, loaded", [(["--help"], []), (["detect", "--help"], ["envlight.cli.detect"])])
+def test_help_and_version_are_fast_imports(args, loaded):
+    code = (f"import sys, envlight.cli as c\ntry:\n    c.main({args!r})\nexcept SystemExit:\n    pass\n"
+            "print('HEAVY', [m for m in ('numpy', 'colour', 'cv2', 'OpenEXR', 'PIL') if m in sys.modules])\n"
+            "print('COMMANDS', sorted(m for m in sys.modules if m.startswith('envlight.cli.') and m != 'envlight.cli.options'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert "HEAVY []" in out and "detect" in out
+    assert "HEAVY []" in out and "detect" in out and f"COMMANDS {loaded!r}" in out
     version = subprocess.run([sys.executable, "-m", "envlight", "--version"], capture_output=True, text=True, check=True)
     assert "envlight, version" in version.stdout
+
+
+@pytest.mark.parametrize("columns, stored", [("80", True), ("", True), ("120", False)])
+@pytest.mark.parametrize("args", [["--help"], ["detect", "--help"], ["cubemap", "-h"]])
+def test_the_command_prints_stored_help_without_click(args, columns, stored):
+    # the console script (envlight.__main__:main) answers a plain --help at 80 columns (or
+    # through a pipe) from envlight._helptexts, exactly as click would print it
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "COLUMNS"} | ({"COLUMNS": columns} if columns else {})
+    code = "import sys, runpy\ntry:\n    runpy.run_module('envlight', run_name='__main__')\nfinally:\n    print('CLICK', 'click' in sys.modules, file=sys.stderr)"
+    fast = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env)
+    direct = subprocess.run([sys.executable, "-c", "from envlight.cli import main; main()", *args], capture_output=True, text=True, env=env)
+    assert fast.returncode == direct.returncode == 0
+    assert fast.stdout == direct.stdout and "Usage: envlight" in fast.stdout
+    assert f"CLICK {not stored}" in fast.stderr
+
+
+def test_stored_help_texts_are_current():
+    from pathlib import Path
+
+    from envlight.cli.helptext import module_source
+
+    stored = (Path(__file__).parent.parent / "envlight" / "_helptexts.py").read_text(encoding="utf-8")
+    assert stored == module_source(), "stale: run python -m envlight.cli.helptext > envlight/_helptexts.py"
+
+
+@pytest.mark.parametrize("columns", [60, 80, 200])
+def test_command_list_of_help_is_the_commands_own(columns):
+    # envlight --help lists the commands from cli.SUMMARIES, not importing them: it must read
+    # exactly as click's listing made from the commands themselves
+    import importlib
+
+    import click
+
+    from envlight import cli
+
+    plain = click.Group("envlight", commands={name: importlib.import_module(module).command for name, module in cli.COMMANDS.items()})
+    for group in (plain, cli.cli):
+        assert set(group.list_commands(click.Context(group))) == set(cli.SUMMARIES)
+    listings = []
+    for group in (cli.cli, plain):
+        formatter = click.HelpFormatter(width=columns)
+        group.format_commands(click.Context(group), formatter)
+        listings.append(formatter.getvalue())
+    assert listings[0] == listings[1] and "detect" in listings[0]
 
 
 @pytest.mark.parametrize("preset, expected", [(None, "1"), ("3", "3")])

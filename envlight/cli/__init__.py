@@ -30,11 +30,33 @@ COMMANDS = {
 }
 
 
+#: subcommand name -> the first sentence of its help, for ``envlight --help``'s command list
+#: (which then imports no command module; tests check these against the commands' own help).
+SUMMARIES = {
+    "cubemap": "Convert each equirectangular PANORAMA to a cube map (OpenGL/KTX faces; +Z = panorama centre).",
+    "detect": "Detect light sources and ambient light in each PANORAMA (JPEG/PNG/TIFF/EXR/HDR).",
+    "equirect": "Convert each cube map CUBE (hcross, vcross, strip or <stem>_px…) to an equirectangular panorama.",
+    "eval": "Score RIG (a lights.json from detect) against --truth: diffuse irradiance relative RMSE (scale-invariant and plain), shadow matte MAE of a sphere on a floor, key-light angle.",
+    "export": "Convert the lighting rig RIG (an ``envlight detect`` lights.json) for an engine.",
+    "hdr": "Merge INPUTS into one HDR panorama (float EXR, radiance relative to 1 s exposure).",
+    "preview": "Render a diffuse and a mirror sphere on a shadow catcher inside PANORAMA: left lit by the rig (lights, shadows as its effects block decides, SH ambient, cubemap reflections), right by the full panorama (image-based reference).",
+    "run": "Run every stage on each PANORAMA into OUTDIR/<stem>/ with a manifest.json.",
+}
+
+
 class LazyGroup(click.Group):
     """A group whose subcommands are imported on first use."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(COMMANDS)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list as click writes it from the commands, but from :data:`SUMMARIES`:
+        importing the eight command modules was half of ``envlight --help``'s own time."""
+        limit = formatter.width - 6 - max(len(name) for name in COMMANDS)
+        rows = [(name, click.Command(name, help=SUMMARIES[name]).get_short_help_str(limit)) for name in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in COMMANDS:

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from envlight.io import DEFAULT_MAX_PIXELS
+from envlight import DEFAULT_MAX_PIXELS
 
 
 def input_options(f: Callable[..., Any]) -> Callable[..., Any]:
@@ -50,7 +50,7 @@ def batch_options(f: Callable[..., Any]) -> Callable[..., Any]:
         click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="Worker processes (each holds one image at a time)."),
         click.option("--skip-existing", is_flag=True, help="Skip inputs whose OUTDIR folder already has a complete result (resume a run)."),
         click.option("--summary", type=click.Path(dir_okay=False), help="Write one JSON line per input here (path, status, error, lights, key light, seconds)."),
-        click.option("--dask", metavar="ADDRESS", help="Run on the Dask cluster at ADDRESS (tcp://host:8786); needs envlight[dask] and a shared filesystem."),
+        click.option("--dask", metavar="ADDRESS", help="Run on the Dask cluster at ADDRESS (tcp://host:8786); needs envlight-rig[dask] and a shared filesystem."),
         click.option("-q", "--quiet", is_flag=True, expose_value=False, callback=_set_quiet, help="No progress or per-file lines, only errors (as envlight -q)."),
     ]
     for option in reversed(options):
