@@ -8,7 +8,9 @@ BIN := $(VENV)/bin
 $(BIN)/envlight: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+# setuptools' note on every editable build ("Editable installation.", a warning about folders
+# named like the package) is filtered by its message; every other build warning still shows
+	PYTHONWARNINGS="$${PYTHONWARNINGS:+$$PYTHONWARNINGS,}ignore:Editable installation" $(BIN)/pip install --quiet -e '.[test]'
 	# bytecode now: where PYTHONDONTWRITEBYTECODE is set, every run would recompile (~50 ms)
 	$(BIN)/python -m compileall -q envlight
 	touch $@

@@ -287,11 +287,11 @@ def _dask(work: Any, tasks: Sequence[Task], skip_existing: bool, client: Any) ->
 
 def connect_dask(address: str) -> Any:
     """A ``distributed.Client`` for a scheduler ``address`` (``tcp://host:8786``); the
-    optional extra ``envlight[dask]`` provides it."""
+    optional extra ``envlight-rig[dask]`` provides it."""
     try:
         from distributed import Client
     except ImportError:
-        raise ParameterError("--dask needs dask.distributed: pip install 'envlight[dask]'") from None
+        raise ParameterError("--dask needs dask.distributed: pip install 'envlight-rig[dask]'") from None
     try:
         return Client(address, timeout="10s")
     except OSError as exc:
