@@ -364,12 +364,10 @@ def read_panorama(
     # an image that will be downsampled keeps OpenCV's BGR order until it is small
     exr = path.suffix.lower() == ".exr"
     bgr = not exr and max_width is not None and -(-width // reduce) > max_width
-    header: dict[str, Any] = {}
-    half = False
-    if exr:
-        raw, header, half = _read_exr(path)
-    else:
-        raw = _read_with_cv2(path, reduce=reduce, bgr=bgr)
+    if exr:  # read in strips of scanlines, area-downsampled as it is read (max_width)
+        panorama = _read_exr(path, max_width)
+        return dataclasses.replace(panorama, source_size=(width, height)) if panorama.width < width else panorama
+    raw = _read_with_cv2(path, reduce=reduce, bgr=bgr)
     expected = (-(-height // reduce), -(-width // reduce))  # libjpeg rounds scaled sizes up
     if raw.shape[:2] != expected:
         raise InputError(f"{path}: decoded size {raw.shape[1]}x{raw.shape[0]} differs from header {width}x{height}")
@@ -377,11 +375,12 @@ def read_panorama(
     if small and raw.dtype in (np.uint8, np.uint16):
         panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=max_width, bgr=bgr)
     else:
-        if bgr:  # a float Radiance HDR decoded for downsampling
-            raw = np.ascontiguousarray(raw[:, :, ::-1])
-        panorama = with_merge_saturation(_to_panorama(raw, str(path), linearise=linearise), header, half=half)
+        panorama = _to_panorama(raw, str(path), linearise=linearise)
+        del raw
         if small:
             panorama = _area_downsampled(panorama, max_width)
+        if bgr:  # a float Radiance HDR decoded for downsampling: its channels reversed once small
+            panorama = dataclasses.replace(panorama, pixels=np.ascontiguousarray(panorama.pixels[:, :, ::-1]))
     if small or reduce > 1:
         panorama = dataclasses.replace(panorama, reduce=reduce, source_size=(width, height))
     return panorama
@@ -465,45 +464,125 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     )
 
 
-def _read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any], bool]:
-    """An EXR's colour as ``(H, W, 3) float32``, its header, and whether the colour
-    channels are stored as half floats."""
+def _exr_colour_channels(path: Path, channels: dict[str, Any]) -> list[str]:
+    """The names of an EXR's R, G, B channels (layer prefixes accepted), or of its Y three
+    times; ImageShapeError if it has neither."""
+    names = {name.split(".")[-1]: name for name in channels}
+    if all(c in names for c in "RGB"):
+        return [names[c] for c in "RGB"]
+    if "Y" in names:
+        return [names["Y"]] * 3
+    found = ", ".join(sorted(channels)) or "none"
+    raise ImageShapeError(f"{path}: EXR has no R,G,B or Y channels (found: {found})")
+
+
+def _exr_error(path: Path, exc: BaseException, complaints: list[str]) -> InputError:
+    detail = (complaints[0] if complaints else _short(exc)).replace(f"{path}: ", "").replace(str(path), "the file")
+    return InputError(f"{path}: not a readable EXR image, corrupt or truncated ({detail[:100]})")
+
+
+#: OpenEXR pixel types (``Imath.PixelType`` names) -> numpy.
+_EXR_TYPES = {"HALF": np.float16, "FLOAT": np.float32, "UINT": np.uint32}
+
+
+def _read_exr(path: Path, width: int | None = None) -> Panorama:
+    """An EXR's colour (half/float; RGB, RGBA or Y) as a Panorama, read in strips of
+    scanlines: at full size into one float32 array, or with ``width`` area-downsampled to
+    that many columns as it is read, so the full-size image never exists (an 8K float EXR:
+    a 6 MB strip at a time instead of three 384 MB copies).
+
+    Non-finite and negative pixels are set to 0 and counted; a merged bracket's saturation
+    (:func:`with_merge_saturation`) is taken at full size, per strip, and area-reduced with
+    the pixels. With an integer factor each strip is box-averaged to its output rows
+    (INTER_AREA: the same as the whole image at once); otherwise each strip is reduced
+    across (rows are independent), then the result down (area weights are separable).
+    """
     import OpenEXR
 
+    from envlight.frame import area_size
+
+    cv2 = _cv2()
     try:
         with _native_stderr() as complaints:
-            exr = OpenEXR.File(str(path), separate_channels=True)
-            channels, header = exr.channels(), dict(exr.header())
+            header = dict(OpenEXR.File(str(path), header_only=True).header())
+            exr = OpenEXR.InputFile(str(path))
+            channels = dict(exr.header()["channels"])
     except Exception as exc:
-        detail = (complaints[0] if complaints else _short(exc)).replace(f"{path}: ", "").replace(str(path), "the file")
-        raise InputError(f"{path}: not a readable EXR image, corrupt or truncated ({detail[:100]})") from None
-    names = {name.split(".")[-1]: name for name in channels}  # accept layer prefixes
-    if all(c in names for c in "RGB"):
-        planes = [channels[names[c]].pixels for c in "RGB"]
-    elif "Y" in names:
-        planes = [channels[names["Y"]].pixels] * 3
-    else:
-        found = ", ".join(sorted(channels)) or "none"
-        raise ImageShapeError(f"{path}: EXR has no R,G,B or Y channels (found: {found})")
-    shapes = {np.shape(p) for p in planes}
-    if len(shapes) != 1 or len(next(iter(shapes))) != 2:
-        listed = ", ".join("x".join(map(str, shape[::-1])) for shape in sorted(shapes))
-        raise ImageShapeError(f"{path}: EXR colour channels differ in size ({listed}); subsampled channels are not supported")
-    half = all(np.asarray(p).dtype == np.float16 for p in planes)
-    return np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1), header, half
+        raise _exr_error(path, exc, complaints) from None
+    names = _exr_colour_channels(path, channels)
+    if any((channels[n].xSampling, channels[n].ySampling) != (1, 1) for n in names):
+        raise ImageShapeError(f"{path}: EXR colour channels are subsampled; subsampled channels are not supported")
+    types = [_EXR_TYPES[str(channels[n].type)] for n in names]
+    half = all(t == np.float16 for t in types)
+    values = _merge_values(header, half=half)
+    (x0, y0), (x1, y1) = header["dataWindow"]
+    w, h = int(x1 - x0 + 1), int(y1 - y0 + 1)
+    reduced = width is not None and width < w
+    size = area_size(h, w, width) if reduced else (w, h)
+    factor = w // size[0]
+    exact = not reduced or (w == factor * size[0] and h == factor * size[1])
+    step = factor * max(1, STRIP_ROWS // factor) if exact else STRIP_ROWS
+    out_rows = size[1] if exact else h  # not exact: reduced across only, then down at the end
+    pixels = np.empty((out_rows, size[0], 3), np.float32)
+    clipped = None if values is None else np.empty((out_rows, size[0]), np.float32)
+    nonfinite = negative = 0
+    strip = np.empty((step, w, 3), np.float32)
+    unique = list(dict.fromkeys(names))  # Y is read once for its three planes
+    for start in range(0, h, step):
+        rows = min(step, h - start)
+        try:
+            with _native_stderr() as complaints:
+                data = dict(zip(unique, exr.channels(unique, scanLine1=int(y0) + start, scanLine2=int(y0) + start + rows - 1)))
+        except Exception as exc:
+            raise _exr_error(path, exc, complaints) from None
+        block = strip[:rows]
+        for i, (name, kind) in enumerate(zip(names, types)):
+            block[:, :, i] = np.frombuffer(data[name], dtype=kind).reshape(rows, w)
+        del data
+        bad, below = _sanitise_hdr(block)
+        nonfinite, negative = nonfinite + bad, negative + below
+        at = None if values is None else _at_levels(block, values)
+        lo, count = (start // factor, rows // factor) if exact else (start, rows)
+        if not reduced:
+            pixels[lo : lo + count] = block
+        else:
+            pixels[lo : lo + count] = cv2.resize(block, (size[0], count), interpolation=cv2.INTER_AREA).reshape(count, size[0], 3)
+        if at is not None:
+            clipped[lo : lo + count] = at if not reduced else cv2.resize(at, (size[0], count), interpolation=cv2.INTER_AREA).reshape(count, size[0])
+    exr.close()
+    if not exact:
+        pixels = cv2.resize(pixels, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0], 3)
+        clipped = None if clipped is None else cv2.resize(clipped, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0])
+    panorama = Panorama(
+        pixels=pixels,
+        path=str(path),
+        kind="hdr",
+        linearised=True,
+        bit_depth=32,
+        clip_level=None,
+        nonfinite_pixels=nonfinite,
+        negative_pixels=negative,
+    )
+    return with_merge_saturation(panorama, header, half=half, at=clipped)
 
 
 def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndarray:
     """Decode an LDR/TIFF file to ``(H, W, 3)``: RGB, or OpenCV's BGR with ``bgr`` (grey is
     expanded either way, alpha dropped)."""
     cv2 = _cv2()
-    data = np.fromfile(path, dtype=np.uint8)
-    is_jpeg = data.size >= 2 and data[0] == 0xFF and data[1] == 0xD8
-    if is_jpeg and not _jpeg_complete(data):
-        raise InputError(f"{path}: truncated JPEG (the file ends before its end-of-image marker)")
     flags = {1: cv2.IMREAD_UNCHANGED, 2: cv2.IMREAD_REDUCED_COLOR_2, 4: cv2.IMREAD_REDUCED_COLOR_4, 8: cv2.IMREAD_REDUCED_COLOR_8}
-    with _native_stderr() as complaints:  # libjpeg's "Corrupt JPEG data: ..." goes to fd 2
-        image = cv2.imdecode(data, flags[reduce])
+    if path.suffix.lower() in HDR_SUFFIXES:  # Radiance: decoded from the file, its bytes never all in memory
+        is_jpeg = False
+        with _native_stderr() as complaints:
+            image = cv2.imread(str(path), flags[reduce])
+    else:
+        data = np.fromfile(path, dtype=np.uint8)
+        is_jpeg = data.size >= 2 and data[0] == 0xFF and data[1] == 0xD8
+        if is_jpeg and not _jpeg_complete(data):
+            raise InputError(f"{path}: truncated JPEG (the file ends before its end-of-image marker)")
+        with _native_stderr() as complaints:  # libjpeg's "Corrupt JPEG data: ..." goes to fd 2
+            image = cv2.imdecode(data, flags[reduce])
+        del data
     if is_jpeg and any("premature end" in line for line in complaints):
         raise InputError(f"{path}: truncated JPEG (libjpeg: {complaints[0][:120]})")
     if image is None:
@@ -586,15 +665,7 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
             negative_pixels=0,
         )
     pixels = np.ascontiguousarray(raw, dtype=np.float32)
-    with np.errstate(invalid="ignore"):  # NaN compares False: counted below as non-finite
-        finite = (np.abs(pixels) <= np.float32(FLOAT_CEILING)).all(axis=2)
-    nonfinite = int(pixels.shape[0] * pixels.shape[1] - np.count_nonzero(finite))
-    if nonfinite:
-        pixels[~finite] = 0.0
-    negative_mask = (pixels < 0).any(axis=2)
-    negative = int(np.count_nonzero(negative_mask))
-    if negative:
-        np.maximum(pixels, 0.0, out=pixels)
+    nonfinite, negative = _sanitise_hdr(pixels)
     return Panorama(
         pixels=pixels,
         path=path,
@@ -607,12 +678,55 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
     )
 
 
+def _sanitise_hdr(pixels: np.ndarray) -> tuple[int, int]:
+    """Set the non-finite pixels (any channel NaN, ±inf or beyond :data:`FLOAT_CEILING`) of an
+    ``(H, W, 3) float32`` array to 0, then its negative samples, in place and in strips of
+    rows (no full-size temporaries); returns the counts of non-finite and of negative pixels."""
+    nonfinite = negative = 0
+    for start in range(0, pixels.shape[0], STRIP_ROWS):
+        block = pixels[start : start + STRIP_ROWS]
+        with np.errstate(invalid="ignore"):  # NaN compares False: counted as non-finite
+            finite = (np.abs(block) <= np.float32(FLOAT_CEILING)).all(axis=2)
+        bad = block.shape[0] * block.shape[1] - int(np.count_nonzero(finite))
+        if bad:
+            block[~finite] = 0.0
+            nonfinite += bad
+        below = int(np.count_nonzero((block < 0).any(axis=2)))
+        if below:
+            np.maximum(block, 0.0, out=block)
+            negative += below
+    return nonfinite, negative
+
+
 #: EXR header attribute written by ``envlight hdr`` (:meth:`envlight.hdr.HDRResult.attributes`):
 #: the value, per channel, given to pixels clipped in every frame of a merged bracket.
 CLIPPED_VALUE_ATTRIBUTE = "envlight:clipped_value"
 
 
-def with_merge_saturation(panorama: Panorama, header: dict[str, Any], *, half: bool = False) -> Panorama:
+def _merge_values(header: dict[str, Any], *, half: bool = False) -> list[float] | None:
+    """A merged bracket's per-channel value of pixels clipped in every frame, from its EXR
+    header (``envlight hdr``'s :data:`CLIPPED_VALUE_ATTRIBUTE`; clamped to the largest half
+    float for ``half`` files), or None (no bracket, or no valid value)."""
+    text = header.get(CLIPPED_VALUE_ATTRIBUTE)
+    if text is None or header.get("envlight:hdr_mode") != "bracket":
+        return None
+    try:
+        values = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        return None
+    if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
+        return None
+    return [min(v, HALF_MAX) for v in values] if half else values
+
+
+def _at_levels(pixels: np.ndarray, values: list[float]) -> np.ndarray:
+    """``(H, W) float32`` 1 where some channel of ``pixels`` is at ≥ 0.999 × its ``values``."""
+    levels = np.float32(0.999) * np.asarray(values, dtype=np.float32)
+    at = (pixels[..., 0] >= levels[0]) | (pixels[..., 1] >= levels[1]) | (pixels[..., 2] >= levels[2])
+    return at.astype(np.float32)
+
+
+def with_merge_saturation(panorama: Panorama, header: dict[str, Any], *, half: bool = False, at: np.ndarray | None = None) -> Panorama:
     """A merged bracket's saturation, from its EXR header (``envlight hdr``'s attributes).
 
     ``envlight hdr`` gives a pixel clipped in every frame the value ``clipped_value`` (per
@@ -622,27 +736,20 @@ def with_merge_saturation(panorama: Panorama, header: dict[str, Any], *, half: b
     ``Panorama.clipped_value`` (the largest channel's value) when any pixel is, and
     ``made_by``. A pseudo-HDR (whose clipped pixels are not at one value) only gets
     ``made_by``; other EXRs are returned as they are. ``half``: the file stores half floats.
+    ``at``: that map already taken at full size and area-reduced with the pixels (the strip
+    reader's), instead of from ``panorama.pixels``.
     """
     mode = header.get("envlight:hdr_mode")
     if mode in ("bracket", "pseudo"):
         panorama = dataclasses.replace(panorama, made_by="bracket" if mode == "bracket" else "pseudo-hdr")
-    text = header.get(CLIPPED_VALUE_ATTRIBUTE)
-    if text is None or mode != "bracket":
+    values = _merge_values(header, half=half)
+    if values is None:
         return panorama
-    try:
-        values = [float(v) for v in str(text).split(",")]
-    except ValueError:
-        return panorama
-    if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
-        return panorama
-    if half:  # --half output clamped the clipped value to the largest half float
-        values = [min(v, HALF_MAX) for v in values]
-    levels = np.float32(0.999) * np.asarray(values, dtype=np.float32)
-    pixels = panorama.pixels
-    at = (pixels[..., 0] >= levels[0]) | (pixels[..., 1] >= levels[1]) | (pixels[..., 2] >= levels[2])
+    if at is None:
+        at = _at_levels(panorama.pixels, values)
     if not at.any():  # nothing clipped in every frame: the merge is the scene's radiance throughout
         return panorama
-    return dataclasses.replace(panorama, clipped=at.astype(np.float32), clipped_value=max(values))
+    return dataclasses.replace(panorama, clipped=at, clipped_value=max(values))
 
 
 def read_ldr_frame(

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -309,26 +308,27 @@ def test_float_tiff_is_read_as_hdr(tmp_path):
     np.testing.assert_allclose(pano.pixels, image, rtol=1e-6)
 
 
-def test_exr_with_subsampled_channels_is_a_clear_error(monkeypatch):
+def test_exr_with_subsampled_channels_is_a_clear_error(tmp_path, monkeypatch):
     import OpenEXR
 
-    class Plane:
-        def __init__(self, shape):
-            self.pixels = np.ones(shape, np.float32)
+    path = tmp_path / "sub.exr"
+    io.write_exr(path, np.ones((8, 16, 3), np.float32))
 
-    class FakeFile:  # what OpenEXR returns for a file with 2x2-subsampled chroma planes
+    class Channel:
+        def __init__(self, sampling):
+            self.xSampling = self.ySampling = sampling
+            self.type = "FLOAT"
+
+    class FakeInputFile:  # what OpenEXR reports for a file with 2x2-subsampled chroma planes
         def __init__(self, *args, **kwargs):
             pass
 
-        def channels(self):
-            return {"R": Plane((8, 16)), "G": Plane((4, 8)), "B": Plane((8, 16))}
-
         def header(self):
-            return {}
+            return {"channels": {"R": Channel(1), "G": Channel(2), "B": Channel(1)}}
 
-    monkeypatch.setattr(OpenEXR, "File", FakeFile)
+    monkeypatch.setattr(OpenEXR, "InputFile", FakeInputFile)
     with pytest.raises(ImageShapeError, match="subsampled"):
-        io._read_exr(Path("sub.exr"))
+        io.read_panorama(path)
 
 
 def test_header_fallback_parsers(tmp_path):
