@@ -369,14 +369,15 @@ def _blur_rows(cap: np.ndarray, kernel: np.ndarray) -> None:
         cap[lo:hi] = cv2.blur(padded, (int(k), 1), borderType=cv2.BORDER_REPLICATE)[:, half:half + width]
 
 
-def _polar_patch(pixels: np.ndarray, size: int, centre_v: np.ndarray) -> tuple[slice, np.ndarray, np.ndarray] | None:
-    """The polar faces' azimuthal prefilter, restricted to where it acts.
+def _polar_patch(pixels: np.ndarray, size: int, centre_v: np.ndarray, pole: str = "py") -> tuple[slice, np.ndarray] | None:
+    """The azimuthal prefilter of the polar face ``pole`` ("py" or "ny"), restricted to where it acts.
 
     A polar-face texel spans :func:`polar_footprint_px` columns; rows whose half-extent
     rounds to a box of 3+ columns are blurred (:func:`_blur_rows`). Those rows are seen only
     by a central square of the face, so only that square is resampled again, from the
-    blurred top (+Y) and bottom (-Y) row bands. Returns (square's index range, top band,
-    bottom band), or None when no row needs it.
+    blurred top (+Y) or bottom (-Y) row band (``centre_v``: +Y's texel-centre rows; -Y's
+    are their mirror). Returns (square's index range, band), or None when no row needs it;
+    one pole at a time, so only one band (90 MB at 8K) is held.
     """
     height, width = pixels.shape[:2]
     elevation = frame.row_elevations(height)[: height // 2]
@@ -392,11 +393,10 @@ def _polar_patch(pixels: np.ndarray, size: int, centre_v: np.ndarray) -> tuple[s
     square = slice(int(inside[0]), int(inside[-1]) + 1)
     band = slice(square.start, square.stop + 1)  # the corner grid has one more point
     rows = min(height, int(math.ceil(float(centre_v[band, band].max()))) + 3)
-    top = pixels[:rows].copy()
-    bottom = pixels[height - rows:].copy()
-    _blur_rows(top, kernel[:rows] if rows <= kernel.size else np.pad(kernel, (0, rows - kernel.size), constant_values=1))
-    _blur_rows(bottom[::-1], kernel[:rows] if rows <= kernel.size else np.pad(kernel, (0, rows - kernel.size), constant_values=1))
-    return square, top, bottom
+    band_pixels = pixels[:rows].copy() if pole == "py" else pixels[height - rows:].copy()
+    kernels = kernel[:rows] if rows <= kernel.size else np.pad(kernel, (0, rows - kernel.size), constant_values=1)
+    _blur_rows(band_pixels if pole == "py" else band_pixels[::-1], kernels)
+    return square, band_pixels
 
 
 @functools.lru_cache(maxsize=4)
@@ -428,7 +428,6 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
     scale = max(1, math.ceil(width / (4.0 * size) - 1e-9))
     fine = size * scale
     centre_maps, corner_maps_ = face_maps(fine, width, height), corner_maps(fine, width, height)
-    patch = _polar_patch(pixels, fine, centre_maps[FACES.index("py")][1])
     faces = []
     # one scratch buffer each for the centre samples, the corner samples and their 2x2 sums,
     # reused by the six faces (fresh 150 MB per face at 8K cost more in page faults than the
@@ -439,9 +438,10 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
     for name, (cu, cv), (ku, kv) in zip(FACES, centre_maps, corner_maps_):
         cv2.remap(pixels, cu, cv, cv2.INTER_LINEAR, dst=centre, borderMode=cv2.BORDER_WRAP)
         cv2.remap(pixels, ku, kv, cv2.INTER_LINEAR, dst=corner, borderMode=cv2.BORDER_WRAP)
-        if patch is not None and name in ("py", "ny"):
-            square, top, bottom = patch
-            source = top if name == "py" else bottom
+        patch = None  # the other pole's band is freed before this one is made
+        patch = _polar_patch(pixels, fine, centre_maps[FACES.index("py")][1], name) if name in ("py", "ny") else None
+        if patch is not None:
+            square, source = patch
             offset = np.float32(0.0 if name == "py" else height - source.shape[0])
             band = slice(square.start, square.stop + 1)
             centre[square, square] = cv2.remap(source, np.ascontiguousarray(cu[square, square]), np.ascontiguousarray(cv[square, square] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
