@@ -24,7 +24,10 @@ Parts (issue 16's targets):
   against one float32 copy of the panorama plus the float32 faces;
 * ``batch``: ``envlight detect -j 2`` on a folder of four 8K JPEGs: the tree's peak summed
   RSS against 2 × the single-file figure + 100 MB;
-* ``stages``: in process, ``cv2.imread`` then the detect path's steps on the smooth 8K JPEG.
+* ``stages``: in process, ``cv2.imread`` then the detect path's steps on the smooth 8K JPEG;
+* ``decode``: the reduced decode against the full one on the 8 corpus scenes as simulated
+  8192- and 5760-px phone photos, each rig scored against the scene's HDR (not in the
+  default ``--parts``: about two minutes).
 
 Prints Markdown tables (paste them into docs/performance.md).
 """
@@ -282,6 +285,43 @@ def part_stages(inputs: dict[str, Path], folder: Path, repeat: int) -> list[str]
     ]
 
 
+def part_decode(folder: Path, widths: tuple[int, ...] = (8192, 5760)) -> list[str]:
+    """The reduced decode against the full one on the corpus as simulated phone photos
+    (benchmarks/accuracy.py's ``phone_codes``, JPEG q90): the default job with and without
+    ``fast_decode``, in process, each rig scored against the scene's HDR."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, score, upscale
+
+    from envlight.evaluate import prepare_truth
+    from envlight.jobs import DetectJob, decode_reduction, detect_file
+
+    lines = [
+        "| scene | width | reduce | irr. RMSE (s.-i.) full decode → reduced | key light ° | lights | largest direction change of a light |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    changes: dict[int, list[float]] = {w: [] for w in widths}
+    for scene in SCENES:
+        truth = io.read_panorama(CORPUS / f"{scene}.exr").pixels
+        reference = prepare_truth(truth)
+        for width in widths:
+            path = folder / f"{scene}-{width}.jpg"
+            io.write_image(path, phone_codes(upscale(truth, width)), quality=JPEG_QUALITY)
+            jobs = (DetectJob(fast_decode=False), DetectJob())
+            full, reduced = (detect_file(path, None, job).document for job in jobs)
+            scores = [score(d, reference) for d in (full, reduced)]
+            moved = [float(np.degrees(np.arccos(np.clip(np.dot(a["direction"], b["direction"]), -1.0, 1.0))))
+                     for a, b in zip(full["lights"], reduced["lights"])]
+            changes[width].append(scores[1]["irr_si"] - scores[0]["irr_si"])
+            lines.append(
+                f"| {scene} | {width} | {decode_reduction(path, jobs[1])} | {scores[0]['irr_si']:.4f} → {scores[1]['irr_si']:.4f} "
+                f"| {scores[0]['key_deg']:.1f} → {scores[1]['key_deg']:.1f} | {len(full['lights'])} → {len(reduced['lights'])} "
+                f"| {max(moved, default=0.0):.2f}° |"
+            )
+    for width, deltas in changes.items():
+        lines.append(f"\n{width} px: irradiance error reduced − full, median {median(deltas):+.4f}, range {min(deltas):+.4f} … {max(deltas):+.4f}")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)
@@ -303,6 +343,8 @@ def main() -> None:
                 lines = part_hdr(inputs, folder, args.repeat)
             elif name == "batch":
                 lines = part_batch(inputs, folder, max(1, args.repeat // 2))
+            elif name == "decode":
+                lines = part_decode(folder)
             elif name == "stages":
                 lines = part_stages(inputs, folder, args.repeat)
             else:
