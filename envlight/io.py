@@ -553,17 +553,7 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
     if not exact:
         pixels = cv2.resize(pixels, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0], 3)
         clipped = None if clipped is None else cv2.resize(clipped, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0])
-    panorama = Panorama(
-        pixels=pixels,
-        path=str(path),
-        kind="hdr",
-        linearised=True,
-        bit_depth=32,
-        clip_level=None,
-        nonfinite_pixels=nonfinite,
-        negative_pixels=negative,
-    )
-    return with_merge_saturation(panorama, header, half=half, at=clipped)
+    return with_merge_saturation(_hdr_panorama(pixels, str(path), nonfinite, negative), header, half=half, at=clipped)
 
 
 def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndarray:
@@ -665,7 +655,11 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
             negative_pixels=0,
         )
     pixels = np.ascontiguousarray(raw, dtype=np.float32)
-    nonfinite, negative = _sanitise_hdr(pixels)
+    return _hdr_panorama(pixels, path, *_sanitise_hdr(pixels))
+
+
+def _hdr_panorama(pixels: np.ndarray, path: str, nonfinite: int, negative: int) -> Panorama:
+    """A linear HDR Panorama of sanitised ``pixels`` (:func:`_sanitise_hdr`'s counts)."""
     return Panorama(
         pixels=pixels,
         path=path,
