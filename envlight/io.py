@@ -367,6 +367,10 @@ def read_panorama(
     if exr:  # read in strips of scanlines, area-downsampled as it is read (max_width)
         panorama = _read_exr(path, max_width)
         return dataclasses.replace(panorama, source_size=(width, height)) if panorama.width < width else panorama
+    if path.suffix.lower() in (".hdr", ".pic") and max_width is not None and width > max_width:
+        small_hdr = _read_radiance_small(path, max_width)  # None: decoded whole below
+        if small_hdr is not None:
+            return dataclasses.replace(small_hdr, source_size=(width, height))
     raw = _read_with_cv2(path, reduce=reduce, bgr=bgr)
     expected = (-(-height // reduce), -(-width // reduce))  # libjpeg rounds scaled sizes up
     if raw.shape[:2] != expected:
@@ -491,17 +495,12 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
     that many columns as it is read, so the full-size image never exists (an 8K float EXR:
     a 6 MB strip at a time instead of three 384 MB copies).
 
-    Non-finite and negative pixels are set to 0 and counted; a merged bracket's saturation
+    Strips as :func:`_hdr_in_strips` makes them; a merged bracket's saturation
     (:func:`with_merge_saturation`) is taken at full size, per strip, and area-reduced with
-    the pixels. With an integer factor each strip is box-averaged to its output rows
-    (INTER_AREA: the same as the whole image at once); otherwise each strip is reduced
-    across (rows are independent), then the result down (area weights are separable).
+    the pixels.
     """
     import OpenEXR
 
-    from envlight.frame import area_size
-
-    cv2 = _cv2()
     try:
         with _native_stderr() as complaints:
             header = dict(OpenEXR.File(str(path), header_only=True).header())
@@ -517,6 +516,38 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
     values = _merge_values(header, half=half)
     (x0, y0), (x1, y1) = header["dataWindow"]
     w, h = int(x1 - x0 + 1), int(y1 - y0 + 1)
+    unique = list(dict.fromkeys(names))  # Y is read once for its three planes
+
+    def fill(start: int, block: np.ndarray) -> None:
+        try:
+            with _native_stderr() as complaints:
+                rows = exr.channels(unique, scanLine1=int(y0) + start, scanLine2=int(y0) + start + block.shape[0] - 1)
+        except Exception as exc:
+            raise _exr_error(path, exc, complaints) from None
+        data = dict(zip(unique, rows))
+        for i, (name, kind) in enumerate(zip(names, types)):
+            block[:, :, i] = np.frombuffer(data[name], dtype=kind).reshape(block.shape[0], w)
+
+    panorama, clipped = _hdr_in_strips(fill, str(path), h, w, width, values)
+    exr.close()
+    return with_merge_saturation(panorama, header, half=half, at=clipped)
+
+
+def _hdr_in_strips(fill: Callable[[int, np.ndarray], None], path: str, h: int, w: int, width: int | None,
+                   values: list[float] | None) -> tuple[Panorama, np.ndarray | None]:
+    """An ``h × w`` HDR image assembled from strips of rows, at full size or, with ``width``,
+    area-downsampled to that many columns as the strips come, so the full-size image never
+    exists. ``fill(start, block)`` writes rows ``start …`` into ``block`` (``(rows, w, 3)
+    float32``, RGB), called for consecutive strips from the top. Each strip is sanitised
+    (:func:`_sanitise_hdr`) and, with a merged bracket's clipped ``values``, its saturation
+    taken at full size (:func:`_at_levels`). With an integer factor each strip is
+    box-averaged to its output rows (INTER_AREA: the same as the whole image at once);
+    otherwise each strip is reduced across (rows are independent), then the result down
+    (area weights are separable). Returns the Panorama and the saturation map (or None).
+    """
+    from envlight.frame import area_size
+
+    cv2 = _cv2()
     reduced = width is not None and width < w
     size = area_size(h, w, width) if reduced else (w, h)
     factor = w // size[0]
@@ -526,19 +557,11 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
     pixels = np.empty((out_rows, size[0], 3), np.float32)
     clipped = None if values is None else np.empty((out_rows, size[0]), np.float32)
     nonfinite = negative = 0
-    strip = np.empty((step, w, 3), np.float32)
-    unique = list(dict.fromkeys(names))  # Y is read once for its three planes
+    strip = np.empty((min(step, h), w, 3), np.float32)
     for start in range(0, h, step):
         rows = min(step, h - start)
-        try:
-            with _native_stderr() as complaints:
-                data = dict(zip(unique, exr.channels(unique, scanLine1=int(y0) + start, scanLine2=int(y0) + start + rows - 1)))
-        except Exception as exc:
-            raise _exr_error(path, exc, complaints) from None
         block = strip[:rows]
-        for i, (name, kind) in enumerate(zip(names, types)):
-            block[:, :, i] = np.frombuffer(data[name], dtype=kind).reshape(rows, w)
-        del data
+        fill(start, block)
         bad, below = _sanitise_hdr(block)
         nonfinite, negative = nonfinite + bad, negative + below
         at = None if values is None else _at_levels(block, values)
@@ -549,11 +572,69 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
             pixels[lo : lo + count] = cv2.resize(block, (size[0], count), interpolation=cv2.INTER_AREA).reshape(count, size[0], 3)
         if at is not None:
             clipped[lo : lo + count] = at if not reduced else cv2.resize(at, (size[0], count), interpolation=cv2.INTER_AREA).reshape(count, size[0])
-    exr.close()
     if not exact:
         pixels = cv2.resize(pixels, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0], 3)
         clipped = None if clipped is None else cv2.resize(clipped, size, interpolation=cv2.INTER_AREA).reshape(size[1], size[0])
-    return with_merge_saturation(_hdr_panorama(pixels, str(path), nonfinite, negative), header, half=half, at=clipped)
+    return _hdr_panorama(pixels, path, nonfinite, negative), clipped
+
+
+def _read_radiance_small(path: Path, width: int) -> Panorama | None:
+    """A Radiance ``.hdr`` area-downsampled to ``width`` columns in strips of scanlines, or
+    None where that cannot be done (then the caller decodes it whole).
+
+    OpenCV's RGBE decoder holds two float copies of the whole image; here OpenCV decodes one
+    strip at a time, each given to it as a small Radiance file of its own (the header, a
+    ``-Y rows +X W`` line and the strip's bytes). Run-length-encoded scanlines (what every
+    writer produces for widths 8–32767) start with ``02 02`` and the width; a scanline's
+    data may contain that pattern too, so a strip ends at the first such mark after at least
+    ``rows`` of them with which it decodes (a cut short strip does not). Files of flat or
+    old-style scanlines, other orientations or no clean split give None.
+    """
+    cv2 = _cv2()
+    data = path.read_bytes()
+    blank = data.find(b"\n\n")
+    if blank < 0:
+        return None
+    line_end = data.find(b"\n", blank + 2)
+    parts = data[blank + 2 : line_end].split()
+    if line_end < 0 or len(parts) != 4 or parts[0] != b"-Y" or parts[2] != b"+X":
+        return None
+    h, w = int(parts[1]), int(parts[3])
+    if not 8 <= w < 32768:
+        return None
+    mark = bytes((2, 2, w >> 8, w & 255))
+    starts = []
+    pos = line_end + 1
+    while (pos := data.find(mark, pos)) >= 0:
+        starts.append(pos)
+        pos += 4
+    if len(starts) < h or starts[0] != line_end + 1:
+        return None
+    starts.append(len(data))
+    header = data[: blank + 2]
+    state = {"index": 0}
+
+    def fill(start: int, block: np.ndarray) -> None:
+        rows = block.shape[0]
+        first = state["index"]
+        for last in range(first + rows, min(first + rows + 16, len(starts))):
+            piece = header + f"-Y {rows} +X {w}\n".encode("ascii") + data[starts[first] : starts[last]]
+            with _native_stderr():
+                decoded = cv2.imdecode(np.frombuffer(piece, np.uint8), cv2.IMREAD_UNCHANGED)
+            if decoded is not None and decoded.shape == (rows, w, 3):
+                state["index"] = last
+                cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB, dst=block)
+                return
+        raise _NoSplit
+
+    try:
+        return _hdr_in_strips(fill, str(path), h, w, width, None)[0]
+    except _NoSplit:
+        return None
+
+
+class _NoSplit(Exception):
+    """A Radiance file's scanlines could not be split into strips (see :func:`_read_radiance_small`)."""
 
 
 def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndarray:

@@ -93,6 +93,26 @@ def test_radiance_hdr(tmp_path):
     np.testing.assert_allclose(pano.pixels, image, rtol=0.01, atol=1e-3)  # RGBE: 8-bit mantissa
 
 
+@pytest.mark.parametrize("columns", [32, 48])
+def test_radiance_and_exr_downsampled_in_strips_match_the_whole_image(tmp_path, monkeypatch, columns):
+    # detect reads an HDR wider than the analysis width strip by strip; the result must be
+    # the whole image's area downsample. Seed 4 at 128 px puts the scanline mark (02 02 00
+    # 80) inside the data once, so a strip must skip a false split.
+    from envlight.frame import area_downsample
+
+    monkeypatch.setattr(io, "STRIP_ROWS", 8)
+    image = np.random.default_rng(4).gamma(0.5, 2.0, (64, 128, 3)).astype(np.float32)
+    cv2.imwrite(str(tmp_path / "g.hdr"), image)  # (as BGR: only whole against strips matters)
+    assert (tmp_path / "g.hdr").read_bytes().count(bytes((2, 2, 0, 128))) == 65
+    io.write_exr(tmp_path / "g.exr", image, dtype="float")
+    for name in ("g.hdr", "g.exr"):
+        whole = io.read_panorama(tmp_path / name)
+        small = io.read_panorama(tmp_path / name, max_width=columns)
+        np.testing.assert_allclose(small.pixels, area_downsample(whole.pixels, columns), rtol=1e-5, atol=1e-6)
+        assert small.source_size == (128, 64) and small.pixels.shape == (columns // 2, columns, 3)
+    assert io._read_radiance_small(tmp_path / "g.hdr", columns) is not None  # the strips, not the fallback
+
+
 def test_aspect_ratio_is_checked(tmp_path):
     cv2.imwrite(str(tmp_path / "sq.png"), np.zeros((10, 10, 3), np.uint8))
     with pytest.raises(ImageShapeError, match="not a 2:1"):
