@@ -263,17 +263,19 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: 
     top = np.stack([a, np.ones_like(a), -b], axis=-1)  # envlight of cube +Y (a, 1, b)
     u_right = frame.direction_to_pixel(top, width, height, dtype=np.float32)[0]
     u_top = _mirror_columns(u_right, ta.size, flip=width - 1.0, columns=columns)
+    # -Y's u is +Y's upside down (a view); each side face's u is one row repeated (a
+    # broadcast view): cv2.remap accepts both, and the six faces' maps then hold 5 N² floats
+    # instead of 12 (at 8K with 2048-px faces, 80 MB less per map set)
     maps: dict[str, tuple[np.ndarray, np.ndarray]] = {
         "py": (u_top, v_top),
-        "ny": (np.ascontiguousarray(u_top[::-1]), np.ascontiguousarray((height - 1.0) - v_top[::-1])),
+        "ny": (u_top[::-1], np.ascontiguousarray((height - 1.0) - v_top[::-1])),
     }
     for name in ("px", "nx", "pz", "nz"):
         row = cube_to_envlight(_cube_direction(name, ta, np.full_like(ta, tb[0])))
-        u_row = frame.direction_to_pixel(row, width, height)[0].astype(np.float32)
-        u_map = np.empty((tb.size, columns), dtype=np.float32)
-        u_map[:, : ta.size] = u_row
-        u_map[:, ta.size :] = u_row[-1]
-        maps[name] = (u_map, v_side)
+        u_row = np.empty(columns, dtype=np.float32)
+        u_row[: ta.size] = frame.direction_to_pixel(row, width, height)[0]
+        u_row[ta.size :] = u_row[ta.size - 1]
+        maps[name] = (np.broadcast_to(u_row, (tb.size, columns)), v_side)
     return tuple(maps[name] for name in FACES)
 
 
