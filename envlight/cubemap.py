@@ -264,8 +264,8 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: 
     u_right = frame.direction_to_pixel(top, width, height, dtype=np.float32)[0]
     u_top = _mirror_columns(u_right, ta.size, flip=width - 1.0, columns=columns)
     # -Y's u is +Y's upside down (a view); each side face's u is one row repeated (a
-    # broadcast view): cv2.remap accepts both, and the six faces' maps then hold 5 N² floats
-    # instead of 12 (at 8K with 2048-px faces, 80 MB less per map set)
+    # broadcast view): cv2.remap accepts both, and the six faces' maps then hold 4 N² floats
+    # instead of 9 (at 8K with 2048-px faces, 80 MB less per map set)
     maps: dict[str, tuple[np.ndarray, np.ndarray]] = {
         "py": (u_top, v_top),
         "ny": (u_top[::-1], np.ascontiguousarray((height - 1.0) - v_top[::-1])),
