@@ -408,10 +408,13 @@ STRIP_ROWS = 64
 def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: int, bgr: bool = False) -> Panorama:
     """Decode 8/16-bit codes to linear light and area-downsample to ``width`` columns.
 
-    For 8-bit input whose size is an integer multiple of the target, strip by strip, the
-    strips shared among one thread per CPU (OpenCV releases the GIL; INTER_AREA with an
+    Strip by strip, the strips shared among one thread per CPU (OpenCV releases the GIL), so
+    the full-size float image never exists: for 8-bit input whose size is an integer
+    multiple of the target each strip is reduced to its output rows (INTER_AREA with an
     integer factor is a box mean of factor × factor blocks, so strips give the same result
-    as the whole image); otherwise the whole image is converted first. The clipped fraction
+    as the whole image); otherwise each strip is reduced across (rows are independent) and
+    the result then down (area weights are separable; a 7680-px JPEG decoded at 1/2 took
+    96 MB and a whole-image pass before). The clipped fraction
     is the box mean of "any channel at code 255" (or 65535), skipped for strips with no
     such code (one max per strip: 5 ms for an 8K JPEG against 43 ms for the per-pixel
     test). ``bgr``: ``raw`` is in OpenCV's channel order (or grey), reversed only once small
@@ -428,14 +431,15 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     table = srgb_decode_table(8 if raw.dtype == np.uint8 else 16, linearise=linearise)
     factor = w // width
     exact = w == factor * width and h == factor * target[1] and raw.dtype == np.uint8
-    step = factor * max(1, STRIP_ROWS // factor) if exact else h
-    pixels = np.empty((target[1], target[0], 3), np.float32)
-    clipped = np.empty((target[1], target[0]), np.float32)
+    step = factor * max(1, STRIP_ROWS // factor) if exact else STRIP_ROWS
+    out_rows = target[1] if exact else h  # not exact: reduced across only, then down at the end
+    pixels = np.empty((out_rows, target[0], 3), np.float32)
+    clipped = np.empty((out_rows, target[0]), np.float32)
 
     def strip(start: int) -> None:
         block = raw[start : start + step]
-        rows = (target[1] * block.shape[0]) // h if exact else target[1]
-        lo = (start * target[1]) // h
+        rows = block.shape[0] // factor if exact else block.shape[0]
+        lo = start // factor if exact else start
         linear = cv2.LUT(block, table) if raw.dtype == np.uint8 else table[block]
         pixels[lo : lo + rows] = cv2.resize(linear, (target[0], rows), interpolation=cv2.INTER_AREA)
         if cv2.minMaxLoc(block.reshape(block.shape[0], -1))[1] < top:  # no code at the top: nothing clipped
@@ -452,6 +456,9 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
             list(pool.map(strip, starts))  # list(): re-raises a strip's exception here
     else:
         strip(0)
+    if not exact:
+        pixels = cv2.resize(pixels, target, interpolation=cv2.INTER_AREA).reshape(target[1], target[0], 3)
+        clipped = cv2.resize(clipped, target, interpolation=cv2.INTER_AREA).reshape(target[1], target[0])
     clipped = 1.0 - clipped * np.float32(1.0 / 255.0)
     if bgr:
         pixels = cv2.cvtColor(pixels, cv2.COLOR_BGR2RGB)

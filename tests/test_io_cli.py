@@ -348,8 +348,8 @@ def test_corpus_detect_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "size, strip_rows",
-    [((64, 128), 64), ((64, 128), 8), ((96, 192), 64), ((60, 120), 64)],  # one strip; 8 strips (threads);
-)  # factor 6: strips of 60 rows, the last one short; a non-integer factor (whole image)
+    [((64, 128), 64), ((64, 128), 8), ((96, 192), 64), ((60, 120), 64), ((60, 120), 8)],  # one strip; 8 strips
+)  # (threads); factor 6: strips of 60 rows, the last one short; a non-integer factor: across, then down
 def test_loader_downsample_matches_decode_then_resize(tmp_path, monkeypatch, size, strip_rows):
     from envlight.detect import analysis_image
 
