@@ -93,6 +93,26 @@ def test_radiance_hdr(tmp_path):
     np.testing.assert_allclose(pano.pixels, image, rtol=0.01, atol=1e-3)  # RGBE: 8-bit mantissa
 
 
+@pytest.mark.parametrize("columns", [32, 48])
+def test_radiance_and_exr_downsampled_in_strips_match_the_whole_image(tmp_path, monkeypatch, columns):
+    # detect reads an HDR wider than the analysis width strip by strip; the result must be
+    # the whole image's area downsample. Seed 4 at 128 px puts the scanline mark (02 02 00
+    # 80) inside the data once, so a strip must skip a false split.
+    from envlight.frame import area_downsample
+
+    monkeypatch.setattr(io, "STRIP_ROWS", 8)
+    image = np.random.default_rng(4).gamma(0.5, 2.0, (64, 128, 3)).astype(np.float32)
+    cv2.imwrite(str(tmp_path / "g.hdr"), image)  # (as BGR: only whole against strips matters)
+    assert (tmp_path / "g.hdr").read_bytes().count(bytes((2, 2, 0, 128))) == 65
+    io.write_exr(tmp_path / "g.exr", image, dtype="float")
+    for name in ("g.hdr", "g.exr"):
+        whole = io.read_panorama(tmp_path / name)
+        small = io.read_panorama(tmp_path / name, max_width=columns)
+        np.testing.assert_allclose(small.pixels, area_downsample(whole.pixels, columns), rtol=1e-5, atol=1e-6)
+        assert small.source_size == (128, 64) and small.pixels.shape == (columns // 2, columns, 3)
+    assert io._read_radiance_small(tmp_path / "g.hdr", columns) is not None  # the strips, not the fallback
+
+
 def test_aspect_ratio_is_checked(tmp_path):
     cv2.imwrite(str(tmp_path / "sq.png"), np.zeros((10, 10, 3), np.uint8))
     with pytest.raises(ImageShapeError, match="not a 2:1"):
@@ -165,6 +185,25 @@ def test_detect_writes_contract_artefacts(tmp_path, pano_file, capsys):
     assert mask.shape == (64, 128) and set(np.unique(mask)) == {0, 1}
 
 
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_artefacts_get_the_callers_umask(tmp_path, pano_file, capsys, umask):
+    # the atomic writer's temporary file is private (0600); the artefact must not stay so
+    import os
+    import stat
+
+    previous = os.umask(umask)
+    try:
+        code, _, err = _run(["-q", "detect", str(pano_file), "-o", str(tmp_path / "out"), "--keep-stages"], capsys)
+        assert code == 0, err
+        io.write_hdr(tmp_path / "out" / "pano.hdr", _scene())
+        io.write_bytes(tmp_path / "out" / "export.txt", b"x")
+    finally:
+        os.umask(previous)
+    files = sorted(p for p in (tmp_path / "out").rglob("*") if p.is_file())
+    assert {p.name for p in files} >= {"lights.json", "mask.png", "overlay.jpg", "luminance.exr", "regions.json", "pano.hdr", "export.txt"}
+    assert {p.name: oct(stat.S_IMODE(p.stat().st_mode)) for p in files} == {p.name: oct(0o666 & ~umask) for p in files}
+
+
 def test_detect_json_stdout_is_deterministic(tmp_path, pano_file, capsys):
     code, first, _ = _run(["-q", "detect", str(pano_file), "-o", str(tmp_path / "a"), "--json", "-"], capsys)
     code2, second, _ = _run(["-q", "detect", str(pano_file), "-o", str(tmp_path / "b"), "--json", "-"], capsys)
@@ -211,12 +250,61 @@ def test_run_manifest_and_caching(tmp_path, pano_file, capsys):
     assert code == 0 and "ran detect" in err
 
 
-def test_help_and_version_are_fast_imports():
-    code = "import sys, envlight.cli as c\ntry:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\nprint('HEAVY', [m for m in ('colour', 'cv2', 'OpenEXR') if m in sys.modules])"
+@pytest.mark.parametrize("args, loaded", [(["--help"], []), (["detect", "--help"], ["envlight.cli.detect"])])
+def test_help_and_version_are_fast_imports(args, loaded):
+    code = (f"import sys, envlight.cli as c\ntry:\n    c.main({args!r})\nexcept SystemExit:\n    pass\n"
+            "print('HEAVY', [m for m in ('numpy', 'colour', 'cv2', 'OpenEXR', 'PIL') if m in sys.modules])\n"
+            "print('COMMANDS', sorted(m for m in sys.modules if m.startswith('envlight.cli.') and m != 'envlight.cli.options'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert "HEAVY []" in out and "detect" in out
+    assert "HEAVY []" in out and "detect" in out and f"COMMANDS {loaded!r}" in out
     version = subprocess.run([sys.executable, "-m", "envlight", "--version"], capture_output=True, text=True, check=True)
     assert "envlight, version" in version.stdout
+
+
+@pytest.mark.parametrize("columns, stored", [("80", True), ("", True), ("120", False)])
+@pytest.mark.parametrize("args", [["--help"], ["detect", "--help"], ["cubemap", "-h"]])
+def test_the_command_prints_stored_help_without_click(args, columns, stored):
+    # the console script (envlight.__main__:main) answers a plain --help at 80 columns (or
+    # through a pipe) from envlight._helptexts, exactly as click would print it
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "COLUMNS"} | ({"COLUMNS": columns} if columns else {})
+    code = "import sys, runpy\ntry:\n    runpy.run_module('envlight', run_name='__main__')\nfinally:\n    print('CLICK', 'click' in sys.modules, file=sys.stderr)"
+    fast = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env)
+    direct = subprocess.run([sys.executable, "-c", "from envlight.cli import main; main()", *args], capture_output=True, text=True, env=env)
+    assert fast.returncode == direct.returncode == 0
+    assert fast.stdout == direct.stdout and "Usage: envlight" in fast.stdout
+    assert f"CLICK {not stored}" in fast.stderr
+
+
+def test_stored_help_texts_are_current():
+    from pathlib import Path
+
+    from envlight.cli.helptext import module_source
+
+    stored = (Path(__file__).parent.parent / "envlight" / "_helptexts.py").read_text(encoding="utf-8")
+    assert stored == module_source(), "stale: run python -m envlight.cli.helptext > envlight/_helptexts.py"
+
+
+@pytest.mark.parametrize("columns", [60, 80, 200])
+def test_command_list_of_help_is_the_commands_own(columns):
+    # envlight --help lists the commands from cli.SUMMARIES, not importing them: it must read
+    # exactly as click's listing made from the commands themselves
+    import importlib
+
+    import click
+
+    from envlight import cli
+
+    plain = click.Group("envlight", commands={name: importlib.import_module(module).command for name, module in cli.COMMANDS.items()})
+    for group in (plain, cli.cli):
+        assert set(group.list_commands(click.Context(group))) == set(cli.SUMMARIES)
+    listings = []
+    for group in (cli.cli, plain):
+        formatter = click.HelpFormatter(width=columns)
+        group.format_commands(click.Context(group), formatter)
+        listings.append(formatter.getvalue())
+    assert listings[0] == listings[1] and "detect" in listings[0]
 
 
 @pytest.mark.parametrize("preset, expected", [(None, "1"), ("3", "3")])
@@ -260,8 +348,8 @@ def test_corpus_detect_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "size, strip_rows",
-    [((64, 128), 64), ((64, 128), 8), ((96, 192), 64), ((60, 120), 64)],  # one strip; 8 strips (threads);
-)  # factor 6: strips of 60 rows, the last one short; a non-integer factor (whole image)
+    [((64, 128), 64), ((64, 128), 8), ((96, 192), 64), ((60, 120), 64), ((60, 120), 8)],  # one strip; 8 strips
+)  # (threads); factor 6: strips of 60 rows, the last one short; a non-integer factor: across, then down
 def test_loader_downsample_matches_decode_then_resize(tmp_path, monkeypatch, size, strip_rows):
     from envlight.detect import analysis_image
 
