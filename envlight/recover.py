@@ -49,12 +49,13 @@ MIN_MEASURED_SHARE = 1e-3
 
 @dataclass(frozen=True)
 class Blob:
-    """A connected clipped area and its cues.
+    """A connected clipped area and its cues, at the resolution it was found at.
 
-    ``mask_rows``/``mask_cols``: its pixels. ``direction``: unit vector of its core centre
-    (the inside-distance-weighted centroid: the point deepest inside it). ``solid_angle_sr``,
-    ``radius_deg`` (equal-area cap), ``elevation_deg``; ``irradiance``: its measured RGB
-    ``Σ L Ω`` (a lower bound); ``cues``: :data:`FEATURES` values.
+    ``label``: its label there; ``rows``/``cols``: its pixels. ``direction``: unit vector of
+    its core centre (the centroid weighted by the squared depth inside the part where every
+    channel is clipped, else inside the whole blob). ``solid_angle_sr``, ``radius_deg``
+    (equal-area cap), ``elevation_deg`` (of the core centre); ``irradiance``: its measured
+    RGB ``Σ L Ω`` (a lower bound); ``cues``: :data:`FEATURES` values.
     """
 
     label: int
@@ -325,7 +326,8 @@ class RecoverParams:
 @dataclass(frozen=True)
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
-    ``irradiance_range`` the luminance bounds ``[E_clip, E_high]``; ``cues`` what it used."""
+    ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution;
+    ``cues`` what it used."""
 
     blob: Blob
     kind: str
@@ -401,8 +403,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     measured = [float(m @ LUMA_REC709) for m in measured_rgb]
     gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
     scene_total = float(np.dot(blobs[0].irradiance, LUMA_REC709)) / math.exp(blobs[0].cues["log_energy_share"])  # the photo's Σ Y Ω
-    scale = sum(measured) / max(sum(float(np.dot(b.irradiance, LUMA_REC709)) for b in blobs), 1e-300)  # full- vs work-resolution units
-    total = scene_total * scale + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))
+    total = scene_total + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
     energy = [g * m for g, m in zip(gains, measured, strict=True)]
     sun_index = None
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
