@@ -104,7 +104,7 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
-        shrink: float = RecoverParams.shrink, target: str = "log-gain") -> list[dict[str, object]]:
+        shrink: float = RecoverParams.shrink, target: str = "log-gain", overrides: dict[str, float] | None = None) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only."""
     rows: list[dict[str, object]] = []
@@ -112,7 +112,9 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
     for name in names:
         truth = io.read_panorama(paths[name]).pixels
         reference: TruthReference = prepare_truth(truth, EvalParams())
-        recover = RecoverParams(shrink=shrink) if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=name, target=target), shrink=shrink)
+        recover = RecoverParams(shrink=shrink, **(overrides or {}))
+        if blobs is not None:
+            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target))
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
@@ -214,6 +216,8 @@ def main() -> None:
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
     parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
     parser.add_argument("--target", choices=("both", "log-gain", "logit-share"), default="log-gain", help="with --holdout: what the prior models (shipped: log-gain)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a RecoverParams field for 'new' (trials), e.g. --set sun_disc_radius_deg=20")
     parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
@@ -227,7 +231,8 @@ def main() -> None:
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
     with tempfile.TemporaryDirectory() as tmp:
-        rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target)
+        overrides = dict((key, float(value)) for key, value in (item.split("=") for item in args.set if item))
+        rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides)
     report(rows, captures, methods, per_scene=args.per_scene)
     if args.csv:
         with open(args.csv, "w", newline="") as handle:
