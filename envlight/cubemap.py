@@ -38,6 +38,7 @@ import numpy as np
 
 from envlight import frame
 from envlight.errors import ImageShapeError, ParameterError, check_choice
+from envlight.limits import MAX_FACE_SIZE
 
 #: Face order used everywhere (names for files ``<stem>_<face>.exr``).
 FACES = ("px", "nx", "py", "ny", "pz", "nz")
@@ -123,7 +124,8 @@ QUALITY_PRESETS: dict[str, dict[str, str]] = {
 class CubemapParams:
     """How to build a cube map.
 
-    ``face_size`` N (texels per edge; ``None`` = panorama width / 4, where one texel at a
+    ``face_size`` N (texels per edge, at most :data:`envlight.limits.MAX_FACE_SIZE`;
+    ``None`` = panorama width / 4 capped at that bound, where one texel at a
     face centre spans about one panorama pixel); ``filter`` one of :data:`METHODS`;
     ``layout`` one of :data:`LAYOUTS` and ``vcross_style`` one of :data:`VCROSS_STYLES`
     (used when the faces are assembled).
@@ -138,12 +140,12 @@ class CubemapParams:
         check_choice("filter", self.filter, METHODS)
         check_choice("layout", self.layout, LAYOUTS)
         check_choice("vcross_style", self.vcross_style, VCROSS_STYLES)
-        if self.face_size is not None and (not isinstance(self.face_size, int) or self.face_size < 1):
-            raise ParameterError(f"face_size={self.face_size!r} must be a positive integer (or None for width/4)")
+        if self.face_size is not None and (not isinstance(self.face_size, int) or not 1 <= self.face_size <= MAX_FACE_SIZE):
+            raise ParameterError(f"face_size={self.face_size!r} must be an integer in [1, {MAX_FACE_SIZE}] (or None for width/4)")
 
     def resolved_face_size(self, width: int) -> int:
         """The face size for a panorama ``width`` pixels wide."""
-        return self.face_size if self.face_size is not None else max(1, width // 4)
+        return self.face_size if self.face_size is not None else min(max(1, width // 4), MAX_FACE_SIZE)
 
 
 @dataclass(frozen=True)

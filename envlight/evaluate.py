@@ -28,6 +28,7 @@ import numpy as np
 from envlight.ambient import sh_basis, sh_irradiance
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_range
 from envlight.frame import FRAME, angular_distance_deg, direction_grid, row_solid_angles
+from envlight.limits import RIG_VALUE_CEILING
 
 #: Width the truth is area-downsampled to for brute-force integration (1.4°/px); the
 #: diffuse irradiance changes by < 1e-3 relative against full 1024-px integration.
@@ -383,29 +384,72 @@ def _matte(sky_luma: np.ndarray, occluded: np.ndarray, lights: np.ndarray | None
     return np.clip(1.0 - blocked / unoccluded, 0.0, 1.0)
 
 
+def _rig_numbers(value: Any, field: str, count: int) -> list[float]:
+    """``value`` as ``count`` finite numbers of magnitude at most ``RIG_VALUE_CEILING``, or
+    an InputError naming ``field`` (``lights[2].irradiance``)."""
+    if not isinstance(value, (list, tuple)) or len(value) != count:
+        raise InputError(f"rig: {field} must be a list of {count} numbers, got {_shown(value)}")
+    numbers = []
+    for index, item in enumerate(value):
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise InputError(f"rig: {field}[{index}] must be a number, got {_shown(item)}")
+        number = float(item)  # a huge JSON integer raises OverflowError
+        if not (math.isfinite(number) and abs(number) <= RIG_VALUE_CEILING):
+            raise InputError(f"rig: {field}[{index}]={item!r} is not a finite number within ±{RIG_VALUE_CEILING:g}")
+        numbers.append(number)
+    return numbers
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def rig_arrays(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Validate a rig document; return (light directions ``(L, 3)`` unit, irradiances
-    ``(L, 3)``, SH ``(9, 3)``). Raises :class:`InputError` naming the bad field."""
+    ``(L, 3)``, SH ``(9, 3)``). Raises :class:`InputError` naming the bad field.
+
+    Every number read (``lights[].direction``, ``lights[].irradiance``,
+    ``lights[].angular_radius_deg`` if present, ``ambient.sh``) must be a finite JSON number
+    within ±``RIG_VALUE_CEILING`` (1e30): finite but huge values (1e300) would overflow
+    the arithmetic of eval, preview and export, and no scene comes near 1e30.
+    """
     if not isinstance(rig, dict):
         raise InputError("rig: not a JSON object")
     if rig.get("frame", FRAME) != FRAME:
         raise InputError(f"rig: frame {rig.get('frame')!r} is not {FRAME!r}")
+    ambient = rig.get("ambient")
+    if not isinstance(ambient, dict) or "sh" not in ambient:
+        raise InputError("rig: missing field ambient.sh (expected lights[].direction, lights[].irradiance, ambient.sh)")
+    rows = ambient["sh"]
+    if not isinstance(rows, (list, tuple)) or len(rows) != 9:
+        raise InputError(f"rig: ambient.sh must be 9 × [r, g, b]; got {_shown(rows)}")
     try:
-        sh = np.asarray(rig["ambient"]["sh"], dtype=np.float64)
+        sh = np.asarray([_rig_numbers(row, f"ambient.sh[{i}]", 3) for i, row in enumerate(rows)], dtype=np.float64)
         lights = rig.get("lights", [])
-        dirs = np.asarray([light["direction"] for light in lights], dtype=np.float64).reshape(-1, 3)
-        irr = np.asarray([light["irradiance"] for light in lights], dtype=np.float64).reshape(-1, 3)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"rig: missing or malformed field ({type(exc).__name__}: {exc}); expected lights[].direction, lights[].irradiance, ambient.sh") from None
-    if sh.shape != (9, 3):
-        raise InputError(f"rig: ambient.sh must be 9 × [r, g, b]; got shape {sh.shape}")
-    for name, array in (("ambient.sh", sh), ("lights[].direction", dirs), ("lights[].irradiance", irr)):
-        if not np.isfinite(array).all():
-            raise InputError(f"rig: {name} has non-finite values")
-    norms = np.linalg.norm(dirs, axis=1)
+        if not isinstance(lights, (list, tuple)):
+            raise InputError(f"rig: lights must be a list, got {_shown(lights)}")
+        dirs, irr = [], []
+        for index, light in enumerate(lights):
+            if not isinstance(light, dict):
+                raise InputError(f"rig: lights[{index}] must be an object, got {_shown(light)}")
+            for name in ("direction", "irradiance"):
+                if name not in light:
+                    raise InputError(f"rig: missing field lights[{index}].{name}")
+            dirs.append(_rig_numbers(light["direction"], f"lights[{index}].direction", 3))
+            irr.append(_rig_numbers(light["irradiance"], f"lights[{index}].irradiance", 3))
+            if "angular_radius_deg" in light:
+                (radius,) = _rig_numbers([light["angular_radius_deg"]], f"lights[{index}].angular_radius_deg", 1)
+                if not 0.0 <= radius <= 180.0:
+                    raise InputError(f"rig: lights[{index}].angular_radius_deg={radius!r} is not in [0, 180]")
+    except OverflowError:
+        raise InputError("rig: a number is too large for a float") from None
+    directions = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+    norms = np.linalg.norm(directions, axis=1)
     if np.any(norms == 0.0):
-        raise InputError("rig: a light has a zero direction vector")
-    return dirs / norms[:, None], irr, sh
+        index = int(np.flatnonzero(norms == 0.0)[0])
+        raise InputError(f"rig: lights[{index}].direction is a zero vector")
+    return directions / norms[:, None], np.asarray(irr, dtype=np.float64).reshape(-1, 3), sh
 
 
 def score_rig(rig: dict[str, Any], reference: TruthReference) -> EvalResult:

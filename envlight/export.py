@@ -263,6 +263,12 @@ def _check_rig(rig: Any) -> dict[str, Any]:
         raise InputError("not an envlight rig: expected a lights.json document with 'lights' and 'ambient'")
     if rig.get("frame", FRAME) != FRAME:
         raise InputError(f"rig frame {rig.get('frame')!r} is not {FRAME!r}")
+    from envlight.evaluate import rig_arrays
+
+    ambient = rig["ambient"] if isinstance(rig["ambient"], dict) else {}
+    # every number the exporters read: typed, finite and within ±1e30 (the field named);
+    # an ambient without SH exports as zero SH
+    rig_arrays({**rig, "ambient": {**ambient, "sh": ambient.get("sh") or [[0.0] * 3] * 9}})
     return rig
 
 
@@ -295,12 +301,20 @@ def _key_light(lights: list[dict[str, Any]]) -> dict[str, Any] | None:
     return max(lights, key=lambda light: float(LUMA @ np.maximum(np.asarray(light["irradiance"], float), 0.0)))
 
 
+def _input_path(rig: dict[str, Any]) -> str | None:
+    """The rig's ``input.path`` as text, or None (absent or not an object)."""
+    block = rig.get("input")
+    path = block.get("path") if isinstance(block, dict) else None
+    return None if path is None else str(path)
+
+
 def _panorama(rig: dict[str, Any], params: ExportParams) -> str | None:
-    return params.panorama or (rig.get("input") or {}).get("path")
+    return params.panorama or _input_path(rig)
 
 
 def _source(rig: dict[str, Any]) -> dict[str, Any]:
-    return {"envlight_version": rig.get("envlight_version"), "input": (rig.get("input") or {}).get("path")}
+    version = rig.get("envlight_version")
+    return {"envlight_version": version if isinstance(version, str) else None, "input": _input_path(rig)}
 
 
 # --------------------------------------------------------------------------- glTF
@@ -619,7 +633,7 @@ def export_blender(rig: dict[str, Any], params: ExportParams) -> str:
     ambient = [round_sig(max(0.0, float(c))) for c in mean]
     return BLENDER_TEMPLATE.format(
         version=__version__,
-        source=str((rig.get("input") or {}).get("path")),
+        source=str(_input_path(rig)),
         panorama=str(_panorama(rig, params) or ""),
         ambient=ambient,
         suns=suns,

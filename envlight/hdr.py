@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from envlight.errors import ImageShapeError, ParameterError, check_choice, check_range
+from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
 
 CODES = 256
 #: Camera response curves (``response=``).
@@ -289,26 +290,38 @@ def calibrate_response(frames: Sequence[np.ndarray], times: np.ndarray, *, sampl
 # --------------------------------------------------------------------------- inputs
 
 
+#: Physical range of an exposure time in seconds (:mod:`envlight.limits`): 100 ns to
+#: 10000 s. Outside it a time is a typo or garbage (``1e-320`` put every merged pixel
+#: near the float32 maximum), and the merge's radiance (code / time) could overflow.
+#: EV offsets are held to the same range: 2^EV s, EV in [log2(1e-7), log2(1e4)].
+EV_RANGE = (math.log2(MIN_EXPOSURE_TIME), math.log2(MAX_EXPOSURE_TIME))
+
+
 def exposure_times(times: Sequence[float], count: int) -> np.ndarray:
-    """Validate ``count`` exposure times in seconds: finite and > 0 (float64 array)."""
+    """Validate ``count`` exposure times in seconds: finite and within
+    [``MIN_EXPOSURE_TIME``, ``MAX_EXPOSURE_TIME``] = [1e-7, 1e4] (float64 array)."""
     values = [float(t) for t in times]
     if len(values) != count:
         raise ParameterError(f"exposure times: {len(values)} value(s) for {count} frame(s); give one per frame, in order")
     for i, t in enumerate(values):
-        if not math.isfinite(t) or t <= 0.0:
-            raise ParameterError(f"exposure time of frame {i + 1} is {t!r}; exposure times must be finite and > 0 seconds")
+        if not (math.isfinite(t) and MIN_EXPOSURE_TIME <= t <= MAX_EXPOSURE_TIME):
+            raise ParameterError(f"exposure time of frame {i + 1} is {t!r}; exposure times must be within "
+                                 f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds")
     return np.asarray(values, dtype=np.float64)
 
 
 def ev_times(evs: Sequence[float]) -> np.ndarray:
     """Exposure times from EV offsets: ``Δt = 2^EV`` (EV 0 = 1 s), float64.
 
-    Domain: finite EV in [-60, 60] (beyond that 2^EV leaves float32's useful range).
+    Domain: finite EV in :data:`EV_RANGE` (≈ [-23.25, 13.29]: 2^EV within the physical
+    exposure range of :func:`exposure_times`).
     """
     values = [float(e) for e in evs]
+    low, high = EV_RANGE
     for i, e in enumerate(values):
-        if not math.isfinite(e) or abs(e) > 60.0:
-            raise ParameterError(f"EV of frame {i + 1} is {e!r}; EV offsets must be finite and within [-60, 60]")
+        if not (math.isfinite(e) and low <= e <= high):
+            raise ParameterError(f"EV of frame {i + 1} is {e!r}; EV offsets must be within [{low:.3f}, {high:.3f}] "
+                                 f"(2^EV s within [{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] s)")
     return np.exp2(np.asarray(values, dtype=np.float64))
 
 

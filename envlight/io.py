@@ -227,12 +227,16 @@ def _pillow_header_size(path: Path) -> tuple[int, int]:
         try:
             with Image.open(path) as im:
                 return int(im.size[0]), int(im.size[1])
-        except UnidentifiedImageError:
-            # A float32 RGB TIFF, which Pillow cannot open, or a PNG whose IHDR CRC is wrong:
-            # the size is still in the header, so --max-pixels can refuse a bomb by name.
+        except (UnidentifiedImageError, ValueError) as exc:
+            # A float32 RGB TIFF, which Pillow cannot open, a PNG whose IHDR CRC is wrong, or
+            # one whose metadata Pillow refuses (a text chunk decompressing past its
+            # MAX_TEXT_CHUNK, a ValueError): the size is still in the header, so --max-pixels
+            # can refuse a bomb by name and the decoder judges the pixels.
             size = _tiff_header_size(path) or _png_header_size(path) or _jpeg_header_size(path)
             if size is not None:
                 return size
+            if not isinstance(exc, UnidentifiedImageError):
+                raise
             kind = path.suffix[1:].upper()
             raise InputError(f"{path}: not a {kind} image (unrecognised content: corrupt, truncated or mislabelled)") from None
 
@@ -796,6 +800,8 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         return json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not valid JSON ({_short(exc)})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid JSON (nested too deeply)") from None
 
 
 def _check_exists(path: Path) -> None:
@@ -981,27 +987,31 @@ def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
 
 
 def _ldr_photo_metadata(path: Path) -> RawPhotoMetadata:
-    """XMP (Pillow, else a scan of a JPEG's first 256 KiB) and EXIF/GPS of a photo."""
+    """XMP (Pillow, else a scan of a JPEG's first 256 KiB) and EXIF/GPS of a photo.
+
+    Pillow refuses a PNG whose text chunk decompresses past ``PngImagePlugin.MAX_TEXT_CHUNK``
+    (1 MiB, so a zip bomb stops there) or whose text chunks pass ``MAX_TEXT_MEMORY`` (a
+    ValueError): that metadata is ignored with a problem line, and the file is read again
+    with Pillow skipping such chunks, so the rest (EXIF, GPS) still counts.
+    """
     problems: list[str] = []
     xmp: bytes | None = None
     exif: dict[str, Any] = {}
     gps: dict[str, Any] = {}
-    try:
-        with _pillow_unguarded() as Image, Image.open(path) as im:
-            packet = im.info.get("xmp")
-            if isinstance(packet, str):
-                packet = packet.encode("utf-8")
-            xmp = packet or None
-            try:
-                tags = im.getexif()
-                for ifd, names, target in ((tags.get_ifd(0x8769), EXIF_TAGS, exif), (tags, EXIF_TAGS, exif), (tags.get_ifd(0x8825), GPS_TAGS, gps)):
-                    for number, name in names.items():
-                        if number in ifd and name not in target:
-                            target[name] = _plain(ifd[number])
-            except Exception as exc:  # Pillow raises many types on corrupt EXIF
-                problems.append(f"EXIF unreadable ({_short(exc)})")
-    except Exception as exc:
-        problems.append(f"metadata unreadable ({_short(exc)})")
+    for skip_oversized in (False, True):
+        try:
+            xmp = _pillow_photo_metadata(path, exif, gps, problems, skip_oversized=skip_oversized)
+            break
+        except ValueError as exc:
+            if skip_oversized:
+                problems.append(f"metadata unreadable ({_short(exc)})")
+            else:
+                problems.append(f"oversized metadata ignored ({_short(exc)})")
+                exif.clear()
+                gps.clear()
+        except Exception as exc:
+            problems.append(f"metadata unreadable ({_short(exc)})")
+            break
     if xmp is None and path.suffix.lower() in (".jpg", ".jpeg"):
         with open(path, "rb") as fh:
             head = fh.read(256 * 1024)
@@ -1010,6 +1020,33 @@ def _ldr_photo_metadata(path: Path) -> RawPhotoMetadata:
             end = head.find(b"</x:xmpmeta>", start)
             xmp = head[start : end + len(b"</x:xmpmeta>")] if end >= 0 else head[start:]
     return RawPhotoMetadata(xmp, exif, gps, tuple(problems))
+
+
+def _pillow_photo_metadata(path: Path, exif: dict[str, Any], gps: dict[str, Any], problems: list[str], *, skip_oversized: bool) -> bytes | None:
+    """The XMP packet Pillow finds, filling ``exif``/``gps``; ``skip_oversized``: Pillow's
+    ``LOAD_TRUNCATED_IMAGES`` on meanwhile (under :data:`_PIL_LOCK`), which makes it skip a
+    PNG text chunk over its limit instead of raising (nothing is decoded here)."""
+    from PIL import ImageFile
+
+    with _pillow_unguarded() as Image:
+        before = ImageFile.LOAD_TRUNCATED_IMAGES
+        ImageFile.LOAD_TRUNCATED_IMAGES = skip_oversized or before
+        try:
+            with Image.open(path) as im:
+                packet = im.info.get("xmp")
+                if isinstance(packet, str):
+                    packet = packet.encode("utf-8")
+                try:
+                    tags = im.getexif()
+                    for ifd, names, target in ((tags.get_ifd(0x8769), EXIF_TAGS, exif), (tags, EXIF_TAGS, exif), (tags.get_ifd(0x8825), GPS_TAGS, gps)):
+                        for number, name in names.items():
+                            if number in ifd and name not in target:
+                                target[name] = _plain(ifd[number])
+                except Exception as exc:  # Pillow raises many types on corrupt EXIF
+                    problems.append(f"EXIF unreadable ({_short(exc)})")
+                return packet or None
+        finally:
+            ImageFile.LOAD_TRUNCATED_IMAGES = before
 
 
 #: EXR header attributes that carry a photo's metadata through ``envlight hdr`` into the

@@ -187,12 +187,12 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]:
     """Read a panorama and its photo-sphere metadata (a GPano-cropped partial panorama
     is accepted whatever its aspect ratio)."""
-    from envlight.metadata import PhotoMetadata, parse_metadata
+    from envlight.metadata import PhotoMetadata, bound_canvas, parse_metadata
 
     metadata = PhotoMetadata()
     if job.read_metadata:
         raw = io.read_photo_metadata(path)
-        metadata = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
+        metadata = bound_canvas(parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems), job.max_pixels)
     if metadata.crop is not None and not job.allow_aspect:
         job = dataclasses.replace(job, allow_aspect=True)
     prepare_detection()  # meanwhile: the decode below releases the GIL
@@ -224,7 +224,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
             at_clip = at_clip_level(planes, clip_level)
         if at_clip is not None:
             planes = np.concatenate([planes, at_clip[:, :, None]], axis=2)
-        canvas, valid = place_in_canvas(planes, metadata.crop, max_width=job.analysis_width)
+        canvas, valid = place_in_canvas(planes, metadata.crop, max_width=canvas_width(metadata.crop, planes.shape[:2], job.analysis_width))
         image = np.ascontiguousarray(canvas[:, :, :3])
         clipped = np.ascontiguousarray(canvas[:, :, 3]) if at_clip is not None else None
         full = np.broadcast_to(np.zeros((1, 1, 3), np.float32), (metadata.crop.full_height, metadata.crop.full_width, 3))
@@ -256,6 +256,24 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     height = int(getattr(reference, "source_height", reference.height))
     document = annotate_document(document, sun, metadata, width=width, height=height, extra=extra)
     return image, dataclasses.replace(result, lights=sun.lights), document
+
+
+#: A partial panorama's canvas is analysed at no more than this many times the stored
+#: image's pixels (or :data:`DEFAULT_ANALYSIS_WIDTH` × half of it, if that is more): the
+#: unknown area carries no information, and a 100 KB JPEG whose GPano claims a 16000×8000
+#: canvas around a 512×256 crop took 10 GB and 31 s with ``--quality best`` (no cap).
+CANVAS_FACTOR = 16
+
+
+def canvas_width(crop: Any, image_shape: tuple[int, int], analysis_width: int | None) -> int | None:
+    """The canvas width :func:`envlight.metadata.place_in_canvas` may use for ``crop``:
+    ``analysis_width``, capped so the canvas has at most ``CANVAS_FACTOR ×`` the stored
+    image's pixels (``image_shape`` (H, W)) or ``DEFAULT_ANALYSIS_WIDTH² / 2``, whichever is more."""
+    import math
+
+    budget = max(CANVAS_FACTOR * image_shape[0] * image_shape[1], DEFAULT_ANALYSIS_WIDTH * DEFAULT_ANALYSIS_WIDTH // 2)
+    cap = crop.full_width if crop.full_width * crop.full_height <= budget else max(2, int(math.sqrt(2 * budget)))
+    return cap if analysis_width is None else min(analysis_width, cap)
 
 
 def saturation_level(panorama: io.Panorama) -> float | None:

@@ -301,7 +301,7 @@ def _gps_utc(gps: dict[str, Any]) -> datetime | None:
         if day is None or not (0 <= h < 24 and 0 <= m < 60 and 0 <= s < 61):
             return None
         return day.replace(tzinfo=timezone.utc) + timedelta(hours=h, minutes=m, seconds=s)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: past 9999-12-31
         return None
 
 
@@ -362,28 +362,55 @@ def parse_metadata(xmp: bytes | None, exif: dict[str, Any], gps: dict[str, Any],
     return resolve_time(metadata, gps_utc=_gps_utc(gps))
 
 
+def to_utc(local: datetime, offset_minutes: int) -> datetime | None:
+    """The wall-clock ``local`` at UTC``offset_minutes`` as an aware UTC datetime, or None
+    when that instant falls outside :mod:`datetime`'s calendar (year 1 to 9999): e.g.
+    9999-12-31 23:59 at −14:00, or 0001-01-01 00:00 at +11:00."""
+    try:
+        return local.replace(tzinfo=timezone(timedelta(minutes=offset_minutes))).astimezone(timezone.utc)
+    except (OverflowError, ValueError):
+        return None
+
+
+def _outside_calendar(local: datetime, offset: int) -> str:
+    hours, minutes = divmod(abs(offset), 60)
+    return (f"capture time {local.isoformat()} at UTC{'-' if offset < 0 else '+'}{hours:02d}:{minutes:02d} is outside the calendar "
+            "(years 1 to 9999) in UTC; time unused")
+
+
 def resolve_time(metadata: PhotoMetadata, *, gps_utc: datetime | None = None) -> PhotoMetadata:
     """Fill ``time_utc``/``time_source`` from local time + offset, the GPS UTC stamp, or a
-    longitude-based guess (see the module docstring), in that order."""
+    longitude-based guess (see the module docstring), in that order. A time that cannot be
+    placed in UTC (the calendar's ends, year 1 or 9999) is left unused with a warning."""
     warnings = list(metadata.warnings)
     local, offset = metadata.local_time, metadata.utc_offset_minutes
     source = None
     time_utc = None
     if local is not None and offset is not None:
-        time_utc = local.replace(tzinfo=timezone(timedelta(minutes=offset))).astimezone(timezone.utc)
-        source = "override" if metadata.sources.get("utc_offset_minutes") == "override" or metadata.sources.get("local_time") == "override" else "exif-offset"
+        time_utc = to_utc(local, offset)
+        if time_utc is None:
+            warnings.append(_outside_calendar(local, offset))
+        else:
+            source = "override" if metadata.sources.get("utc_offset_minutes") == "override" or metadata.sources.get("local_time") == "override" else "exif-offset"
     elif gps_utc is not None:
         time_utc, source = gps_utc, "gps-utc"
         if local is not None:
             offset = int(round((local - gps_utc.replace(tzinfo=None)).total_seconds() / 900.0)) * 15
+            if abs(offset) > 14 * 60:  # the wall clock disagrees with the GPS stamp by more than any zone
+                warnings.append(f"capture time {local.isoformat()} is {offset / 60:+.4g} h from the GPS UTC stamp (over ±14 h); offset unused")
+                offset = None
     elif local is not None and metadata.longitude is not None:
-        offset = int(round(metadata.longitude / 15.0)) * 60
-        time_utc = local.replace(tzinfo=timezone(timedelta(minutes=offset))).astimezone(timezone.utc)
-        source = "longitude-guess"
-        warnings.append(
-            f"capture time {local.isoformat()} has no UTC offset; assumed UTC{offset // 60:+d}:00 from the longitude "
-            "(may be off by an hour or more: give --utc-offset)"
-        )
+        east = (metadata.longitude + 180.0) % 360.0 - 180.0  # --lon accepts [-180, 360]
+        offset = int(round(east / 15.0)) * 60
+        time_utc = to_utc(local, offset)
+        if time_utc is None:
+            warnings.append(_outside_calendar(local, offset))
+        else:
+            source = "longitude-guess"
+            warnings.append(
+                f"capture time {local.isoformat()} has no UTC offset; assumed UTC{offset // 60:+d}:00 from the longitude "
+                "(may be off by an hour or more: give --utc-offset)"
+            )
     elif local is not None:
         warnings.append("capture time has no UTC offset and there is no longitude to guess one; time unused (give --utc-offset)")
     return replace(metadata, utc_offset_minutes=offset, time_utc=time_utc, time_source=source, warnings=tuple(warnings))
@@ -429,6 +456,21 @@ def apply_overrides(
 
 
 # --------------------------------------------------------------------------- partial panoramas
+
+
+def bound_canvas(metadata: PhotoMetadata, max_pixels: int) -> PhotoMetadata:
+    """``metadata`` without its GPano crop when the declared full canvas has more than
+    ``max_pixels`` pixels (``--max-pixels`` bounds what metadata can make envlight
+    allocate, as it bounds the decoded image): the image is then taken as it is, and a
+    warning says why."""
+    crop = metadata.crop
+    if crop is None or crop.full_width * crop.full_height <= max_pixels:
+        return metadata
+    warning = (f"GPano full panorama {crop.full_width}x{crop.full_height} has {crop.full_width * crop.full_height} pixels, "
+               f"over --max-pixels={max_pixels}; crop ignored")
+    sources = {k: v for k, v in metadata.sources.items() if k != "crop"}
+    return replace(metadata, crop=None, sources=sources, warnings=(*metadata.warnings, warning))
+
 
 
 def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, max_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -507,10 +549,22 @@ class PhotoOverrides:
             check_range("lon", self.longitude, -180.0, 360.0)
         if self.heading_deg is not None:
             check_range("heading", self.heading_deg)
-        if self.utc_offset_minutes is not None and abs(self.utc_offset_minutes) > 14 * 60:
-            from envlight.errors import ParameterError
+        from envlight.errors import ParameterError
 
+        if self.utc_offset_minutes is not None and abs(self.utc_offset_minutes) > 14 * 60:
             raise ParameterError(f"utc-offset={self.utc_offset_minutes} min must be within ±14:00")
+        if self.time is not None:
+            own = self.time.utcoffset()
+            if own is not None and abs(own) > timedelta(hours=14):
+                raise ParameterError(f"time={self.time.isoformat()!r}: its UTC offset must be within ±14:00")
+            local = self.time.replace(tzinfo=None)
+            known = int(own.total_seconds() // 60) if own is not None else self.utc_offset_minutes
+            offsets = (known,) if known is not None else (-14 * 60, 14 * 60)  # else placed by the file's offset
+            if any(to_utc(local, minutes) is None for minutes in offsets):
+                raise ParameterError(
+                    f"time={self.time.isoformat()!r} cannot be placed in UTC: it must fall within years 1 to 9999 in UTC"
+                    + ("" if known is not None else " at any offset within ±14:00 (0001-01-01T14:00 to 9999-12-31T10:00)")
+                )
 
     def apply(self, metadata: PhotoMetadata) -> PhotoMetadata:
         return apply_overrides(

@@ -219,6 +219,30 @@ def _reflected(hits: _Hits, kind: int) -> np.ndarray:
     return d - 2.0 * np.sum(d * n, axis=1, keepdims=True) * n
 
 
+def rig_effects(document: dict[str, Any]) -> dict[str, Any] | None:
+    """A rig's ``effects`` block as :func:`render_rig` reads it (None when absent), or an
+    InputError naming the malformed field (``effects.lights`` a list of objects whose
+    ``shadow`` is none/hard/soft; ``effects.shadows``/``effects.reflections`` objects;
+    ``effective_radius_deg`` null or a number in [0, 180])."""
+    from envlight.errors import InputError
+
+    effects = document.get("effects")
+    if effects is None:
+        return None
+    if not isinstance(effects, dict):
+        raise InputError("rig: effects must be an object")
+    records = effects.get("lights", [])
+    if not isinstance(records, list) or not all(isinstance(r, dict) and r.get("shadow", "none") in ("none", "hard", "soft") for r in records):
+        raise InputError("rig: effects.lights must be a list of objects with shadow 'none', 'hard' or 'soft'")
+    for name in ("shadows", "reflections"):
+        if not isinstance(effects.get(name, {}), dict):
+            raise InputError(f"rig: effects.{name} must be an object")
+    radius = effects.get("shadows", {}).get("effective_radius_deg")
+    if radius is not None and (isinstance(radius, bool) or not isinstance(radius, (int, float)) or not 0.0 <= radius <= 180.0):
+        raise InputError(f"rig: effects.shadows.effective_radius_deg={radius!r} is not a number in [0, 180]")
+    return effects
+
+
 def render_rig(document: dict[str, Any], pixels: np.ndarray, params: PreviewParams = PreviewParams(), *, hits: _Hits | None = None) -> np.ndarray:
     """The scene lit by a rig document (``lights.json``), linear ``(h, w, 3)`` float32.
 
@@ -235,7 +259,7 @@ def render_rig(document: dict[str, Any], pixels: np.ndarray, params: PreviewPara
     hits = cast(params) if hits is None else hits
     sh = np.asarray(document["ambient"]["sh"], dtype=np.float64)
     lights = document.get("lights", [])
-    effects = document.get("effects")
+    effects = rig_effects(document)
     shadows = [r.get("shadow", "none") for r in effects.get("lights", [])] if effects else ["hard"] * len(lights)
     shadows += ["none"] * (len(lights) - len(shadows))
     normals = hits.normals[hits.kind == 1]

@@ -219,11 +219,22 @@ def test_empty_rig_against_a_lit_truth_scores_one(sun_scene) -> None:
 @pytest.mark.parametrize(
     "document, fragment",
     [
-        ({"lights": []}, "malformed"),
+        ({"lights": []}, "missing field ambient.sh"),
         ({"lights": [], "ambient": {"sh": [[0, 0, 0]] * 8}}, "9 ×"),
-        ({"lights": [{"direction": [0, 1, 0], "irradiance": [float("nan"), 0, 0]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, "non-finite"),
-        ({"lights": [{"direction": [0, 0, 0], "irradiance": [1, 1, 1]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, "zero direction"),
+        ({"lights": [{"direction": [0, 1, 0], "irradiance": [float("nan"), 0, 0]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"lights\[0\].irradiance\[0\]=nan is not a finite number"),
+        ({"lights": [{"direction": [0, 0, 0], "irradiance": [1, 1, 1]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"lights\[0\].direction is a zero vector"),
         ({"frame": "other", "lights": [], "ambient": {"sh": [[0, 0, 0]] * 9}}, "frame"),
+        # issue 18: finite but huge values overflowed the arithmetic (exit 4); wrong types
+        ({"lights": [{"direction": [0, 1, 0], "irradiance": [1e300] * 3}], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"lights\[0\].irradiance\[0\]=1e\+300 is not a finite number within ±1e\+30"),
+        ({"lights": [], "ambient": {"sh": [[1e300] * 3] * 9}}, r"ambient.sh\[0\]\[0\]=1e\+300"),
+        ({"lights": [{"direction": [0, 1, 0], "irradiance": ["1", 0, 0]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"irradiance\[0\] must be a number"),
+        ({"lights": [{"direction": [0, 1, 0], "irradiance": [True, 0, 0]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"irradiance\[0\] must be a number"),
+        ({"lights": [{"direction": [0, 1, 0], "irradiance": [1, 1, 1, 1, 1, 1]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, "list of 3 numbers"),
+        ({"lights": [{"direction": [0, 1, 0]}], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"missing field lights\[0\].irradiance"),
+        ({"lights": [{"direction": [0, 1, 0], "irradiance": [1, 1, 1], "angular_radius_deg": -1}], "ambient": {"sh": [[0, 0, 0]] * 9}}, "angular_radius_deg"),
+        ({"lights": {"a": 1}, "ambient": {"sh": [[0, 0, 0]] * 9}}, "lights must be a list"),
+        ({"lights": [5], "ambient": {"sh": [[0, 0, 0]] * 9}}, r"lights\[0\] must be an object"),
+        ({"lights": [], "ambient": {"sh": [[10**400, 0, 0]] + [[0, 0, 0]] * 8}}, "too large"),
     ],
 )
 def test_bad_rigs_raise_input_errors(document: dict, fragment: str) -> None:

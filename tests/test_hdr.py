@@ -154,7 +154,7 @@ def _stability_cases():
         "duplicate times": ([noise, noise, noise], [0.1, 0.1, 0.1]),
         "black short, white long": ([black, white], [0.001, 1.0]),
         "white short, black long": ([white, black], [0.001, 1.0]),
-        "noise": ([noise, rng.integers(0, 256, (8, 16, 3), dtype=np.uint8)], [1e-9, 1e9]),
+        "noise": ([noise, rng.integers(0, 256, (8, 16, 3), dtype=np.uint8)], [1e-7, 1e4]),  # the physical extremes
     }
 
 
@@ -354,8 +354,10 @@ def test_cli_explicit_times_and_ev_agree(tmp_path, bracket_files, capsys):
 
 
 @pytest.mark.parametrize("times,message", [
-    ("0,1/4,1", "must be > 0"),
-    ("-1/16,1/4,1", "must be > 0"),
+    ("0,1/4,1", "must be within [1e-07, 10000] seconds"),
+    ("-1/16,1/4,1", "must be within [1e-07, 10000] seconds"),
+    ("1e-320,1/250,1/60", "must be within [1e-07, 10000] seconds"),  # issue 18: exited 0 with pixels near float32 max
+    ("1/250,1/60,20000", "must be within [1e-07, 10000] seconds"),
     ("1/0,1/4,1", "not a number"),
     ("abc,1,2", "not a number"),
     ("1/16,1/4", "2 value(s) for 3 frame(s)"),
@@ -363,6 +365,31 @@ def test_cli_explicit_times_and_ev_agree(tmp_path, bracket_files, capsys):
 def test_cli_bad_exposure_times_exit_2(bracket_files, capsys, tmp_path, times, message):
     code, _, err = _run(["hdr", *bracket_files, "-o", str(tmp_path / "x.exr"), "--exposure-times", times], capsys)
     assert code == 2 and message in " ".join(err.split())
+    assert not (tmp_path / "x.exr").exists()
+
+
+@pytest.mark.parametrize("evs,message", [
+    ("--ev=-24,0,2", "EV of frame 1 is -24.0"),  # 2^-24 s is under 1e-7 s
+    ("--ev=-2,0,14", "EV of frame 3 is 14.0"),  # 2^14 s is over 1e4 s
+    ("--ev=-2,0,60", "EV of frame 3 is 60.0"),  # was accepted (|EV| <= 60)
+])
+def test_cli_ev_outside_the_physical_range_exit_2(bracket_files, capsys, tmp_path, evs, message):
+    code, _, err = _run(["hdr", *bracket_files, "-o", str(tmp_path / "x.exr"), evs], capsys)
+    assert code == 2 and message in err and "[1e-07, 10000] s" in " ".join(err.split())
+    assert not (tmp_path / "x.exr").exists()
+    assert _run(["hdr", *bracket_files, "-o", str(tmp_path / "x.exr"), "--ev=-23.25,0,13.28", "--no-mask"], capsys)[0] == 0
+
+
+def test_cli_exif_exposure_time_outside_the_physical_range_exit_2(bracket_files, capsys, tmp_path):
+    from PIL import Image
+    from PIL.TiffImagePlugin import IFDRational
+
+    exif = Image.Exif()
+    exif.get_ifd(0x8769)[0x829A] = IFDRational(1, 4_000_000_000)  # 2.5e-10 s
+    odd = tmp_path / "odd.jpg"
+    Image.open(bracket_files[0]).save(odd, exif=exif)
+    code, _, err = _run(["hdr", str(odd), *bracket_files[1:], "-o", str(tmp_path / "x.exr")], capsys)
+    assert code == 2 and "odd.jpg: EXIF ExposureTime is 2.5e-10" in " ".join(err.split()) and "override with --exposure-times" in err
     assert not (tmp_path / "x.exr").exists()
 
 

@@ -10,6 +10,7 @@ from typing import Any
 import click
 
 from envlight.cli.options import batch_options, finish, info, input_options, run_many
+from envlight.limits import MAX_FACE_SIZE
 
 FORMATS = ("exr", "hdr", "png")
 #: Default EXR compression of cube maps: PIZ (lossless wavelet + Huffman). On the quiet
@@ -63,18 +64,38 @@ def write_cube_images(images: list[Any], paths: list[Path], fmt: str, dtype: str
             io.write_image(path, np.round(linear_to_srgb(image) * 255.0).astype(np.uint8))
 
 
+def check_face_size(size: int, max_pixels: int) -> None:
+    """A cube map's six faces (6·N² texels) count against ``--max-pixels`` like an input."""
+    from envlight.errors import ParameterError
+
+    if 6 * size * size > max_pixels:
+        raise ParameterError(f"--face-size={size}: six faces of {size}x{size} have {6 * size * size} texels, over --max-pixels={max_pixels}")
+
+
+def _prepare_quietly(width: int, height: int, params: Any) -> None:
+    """:func:`envlight.cubemap.prepare` for a thread: only a head start (the maps are
+    cached), so a failure here is dropped; the main thread's own call then reports it
+    (one line, the traceback only with ``-v``) instead of threading's hook printing it."""
+    from envlight.cubemap import prepare
+
+    try:
+        prepare(width, height, params)
+    except BaseException:  # noqa: BLE001 - recomputed, and reported, by the caller
+        pass
+
+
 def read_prepared(path: str, params: Any, *, allow_aspect: bool, max_pixels: int) -> Any:
     """``io.read_panorama``, with the cube maps for its size computed meanwhile in a thread
     (they depend only on the header's size; a refused size starts no thread)."""
     import threading
 
     from envlight import io
-    from envlight.cubemap import prepare
 
     width, height = io.read_image_size(path)
+    check_face_size(params.resolved_face_size(width), max_pixels)
     worker = None
     if width * height <= max_pixels and (allow_aspect or width == 2 * height):
-        worker = threading.Thread(target=prepare, args=(width, height, params), daemon=True)
+        worker = threading.Thread(target=_prepare_quietly, args=(width, height, params), daemon=True)
         worker.start()
     try:
         return io.read_panorama(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
@@ -141,7 +162,7 @@ class CubemapWork:
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Output file (one input), e.g. cube.exr; 'faces' writes <stem>_px … <stem>_nz. [default: <input stem>_cube.<format> in the current folder]")
 @click.option("--output-dir", type=click.Path(), help="Batch mode: PANORAMAS may be folders; each input gets OUTDIR/<stem>/cubemap.<format>, with -j, --summary, --skip-existing, --dask (docs/batch.md).")
 @click.option("--layout", type=click.Choice(["hcross", "vcross", "faces", "strip"]), default="hcross", show_default=True, help="hcross 4N x 3N, vcross 3N x 4N, strip 6N x N (+X -X +Y -Y +Z -Z), or six files.")
-@click.option("--face-size", type=click.IntRange(min=1), help="Face edge N in texels. [default: panorama width / 4]")
+@click.option("--face-size", type=click.IntRange(1, MAX_FACE_SIZE), help=f"Face edge N in texels, at most {MAX_FACE_SIZE}; the six faces' 6·N² texels count against --max-pixels. [default: panorama width / 4]")
 @click.option("--quality", type=click.Choice(["fast", "balanced", "best"]), default="balanced", show_default=True, help="Preset (docs/accuracy.md): fast = bilinear, half; balanced = area, half; best = area, float. --filter/--dtype override it.")
 @click.option("--filter", "filter_", type=click.Choice(["area", "bilinear", "nearest"]), help="area: average over each texel's footprint (no aliasing); bilinear/nearest: point samples. [default: from --quality, area]")
 @click.option("--dtype", type=click.Choice(["half", "float"]), help="EXR sample type. [default: from --quality, half]")

@@ -8,6 +8,7 @@ from typing import Any
 import click
 
 from envlight.cli.options import batch_options, finish, input_options, output_dir_option
+from envlight.limits import MAX_ANALYSIS_WIDTH, MAX_LIGHTS, MAX_ROUNDS
 
 
 def detect_options(f: Any) -> Any:
@@ -18,15 +19,15 @@ def detect_options(f: Any) -> Any:
         click.option("--beta", type=float, help="Eq 4.2 contrast offset β. [default: 0; thesis -1602.86]"),
         click.option("--threshold", type=click.FloatRange(0, 1, min_open=True), help="Eq 4.4 threshold t (pixels > t·max). [default: 0.9]"),
         click.option("--grow", type=click.FloatRange(0, 1, min_open=True), help="Grow regions down to this fraction of the peak. [default: 0.9 LDR, 0.02 HDR]"),
-        click.option("--rounds", type=click.IntRange(min=1), help="Threshold rounds, each finding dimmer lights. [default: 4; thesis 1]"),
+        click.option("--rounds", type=click.IntRange(1, MAX_ROUNDS), help="Threshold rounds, each finding dimmer lights. [default: 4; thesis 1]"),
         click.option("--size-k", type=click.FloatRange(0, 1, min_open=True), help="Eq 4.5 k: largest light, as a fraction of the sphere/image. [default: 0.004]"),
         click.option("--size-measure", type=click.Choice(["solid_angle", "bbox"]), help="Eq 4.5 size measure. [default: solid_angle; thesis bbox]"),
         click.option("--large", type=click.Choice(["split", "ambient"]), help="Regions over --size-k: split into lights, or leave to the ambient SH. [default: split; thesis ambient]"),
-        click.option("--max-lights", type=click.IntRange(min=0), help="Keep at most N lights, by irradiance. [default: 8]"),
+        click.option("--max-lights", type=click.IntRange(0, MAX_LIGHTS), help="Keep at most N lights, by irradiance. [default: 8]"),
         click.option("--cct", "cct_method", type=click.Choice(["ohno2013", "thesis"]), help="CCT method. [default: ohno2013; thesis: eqs 4.7-4.8]"),
         click.option("--rig", type=click.Choice(["adaptive", "full"]), help="adaptive: only the lights and effects the scene calls for (docs/effects.md); full: every detected light (thesis). [default: adaptive; full with --thesis]"),
         click.option("--quality", type=click.Choice(["fast", "balanced", "best"]), default="balanced", show_default=True, help="Preset trading accuracy for time (docs/accuracy.md): fast = JPEG decoded at reduced size + analysis at 512 px; balanced = analysis at 2048 px; best = full resolution, up to 16 lights, no light folded into the SH, threshold rounds down to 5 × the mean luminance. Explicit options override it."),
-        click.option("--analysis-width", type=click.IntRange(min=8), help="Detect on the panorama area-downsampled to this width (full size if smaller). [default: from --quality: 512 / 2048 / full]"),
+        click.option("--analysis-width", type=click.IntRange(8, MAX_ANALYSIS_WIDTH), help="Detect on the panorama area-downsampled to this width (full size if smaller). [default: from --quality: 512 / 2048 / full]"),
         click.option("--pseudo-hdr", is_flag=True, help="Thesis order (§4.4): turn an LDR input into its pseudo-HDR (envlight hdr) before detection and ambient; recovers nothing above the clip level (docs/hdr.md)."),
     ]
     for option in reversed(options):
@@ -42,7 +43,7 @@ def photo_options(f: Any) -> Any:
         click.option("--time", "capture_time", metavar="DATETIME", help="Capture time, ISO 8601 ('2024-06-21T18:30:00+02:00') or EXIF form; overrides EXIF."),
         click.option("--utc-offset", metavar="±HH:MM", help="UTC offset of a local capture time without one ('+02:00', '-7'); overrides EXIF OffsetTimeOriginal."),
         click.option("--heading", type=float, help="Compass heading (°, from north towards east) of the panorama centre; overrides GPano:PoseHeadingDegrees."),
-        click.option("--yaw", type=float, default=0.0, show_default=True, help="Rotate the panorama by whole columns so the old azimuth YAW becomes the centre (the heading follows)."),
+        click.option("--yaw", type=float, default=0.0, show_default=True, help="Rotate the panorama by whole columns so the old azimuth YAW (degrees, in [-360, 360]) becomes the centre (the heading follows)."),
         click.option("--sun-tolerance", type=click.FloatRange(0, 180, min_open=True), help="Largest angle (°) between the predicted sun and a light labelled sun. [default: 10]"),
         click.option("--no-metadata", is_flag=True, help="Ignore the files' XMP/EXIF (overrides still apply)."),
     ]
@@ -55,8 +56,11 @@ def with_photo_options(job: Any, options: dict[str, Any]) -> Any:
     """``job`` with the photo-sphere options applied (ParameterError on bad values)."""
     import dataclasses
 
+    from envlight.errors import check_range
     from envlight.metadata import PhotoOverrides, parse_offset_option, parse_time_option
     from envlight.sun import SunParams
+
+    check_range("yaw", float(options.get("yaw") or 0.0), -360.0, 360.0)
 
     overrides = PhotoOverrides(
         latitude=options.get("lat"),

@@ -8,6 +8,7 @@ from typing import Any
 import click
 
 from envlight.cli.options import finish, info, run_many
+from envlight.limits import MAX_EQUIRECT_WIDTH, MAX_MAX_PIXELS
 
 
 def read_cube(path: str, layout: str, vcross_style: str | None, max_pixels: int) -> tuple[tuple[Any, ...], str, str]:
@@ -55,11 +56,11 @@ def read_cube(path: str, layout: str, vcross_style: str | None, max_pixels: int)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Output panorama (one input). [default: <input stem>_equirect.<format> in the current folder]")
 @click.option("--layout", type=click.Choice(["auto", "hcross", "vcross", "faces", "strip"]), default="auto", show_default=True, help="Input layout; auto reads the envlight:layout EXR attribute, a *_px name, or the aspect ratio.")
 @click.option("--vcross-style", type=click.Choice(["rotated", "unrotated"]), help="vcross -Z cell style. [default: from the EXR header, else rotated]")
-@click.option("--width", type=click.IntRange(min=2), help="Panorama width (even; height = width/2). [default: 4 x face size]")
+@click.option("--width", type=click.IntRange(2, MAX_EQUIRECT_WIDTH), help=f"Panorama width (even, at most {MAX_EQUIRECT_WIDTH}; height = width/2; width²/2 within --max-pixels). [default: 4 x face size]")
 @click.option("--filter", "filter_", type=click.Choice(["bilinear", "nearest"]), default="bilinear", show_default=True)
 @click.option("--dtype", type=click.Choice(["half", "float"]), default="float", show_default=True, help="EXR sample type.")
 @click.option("--format", "fmt", type=click.Choice(["exr", "hdr", "png"]), help="exr, hdr or png (LDR input only). [default: from -o, else exr]")
-@click.option("--max-pixels", type=click.IntRange(min=1), default=16384 * 8192, show_default=True, help="Refuse larger images (checked from the header).")
+@click.option("--max-pixels", type=click.IntRange(1, MAX_MAX_PIXELS), default=16384 * 8192, show_default=True, help="Refuse larger images (checked from the header).")
 @click.pass_context
 def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layout: str, vcross_style: str | None, width: int | None, filter_: str, dtype: str, fmt: str | None, max_pixels: int) -> None:
     """Convert each cube map CUBE (hcross, vcross, strip or <stem>_px…) to an equirectangular panorama.
@@ -82,6 +83,9 @@ def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layo
 
     def work(path: str) -> None:
         faces, used, kind = read_cube(path, layout, vcross_style, max_pixels)
+        size = width if width is not None else 4 * faces[0].shape[0]
+        if size * (size // 2) > max_pixels:
+            raise ParameterError(f"{path}: a {size}x{size // 2} panorama has {size * (size // 2)} pixels, over --max-pixels={max_pixels} (give a smaller --width)")
         pano = cube_to_equirect(faces, width, filter=filter_)
         target = Path(output or f"{Path(path).stem.removesuffix('_px')}_equirect")
         stem = target.with_suffix("") if target.suffix.lower().lstrip(".") in ("exr", "hdr", "png") else target

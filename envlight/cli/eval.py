@@ -7,13 +7,14 @@ from typing import Any
 import click
 
 from envlight.cli.options import input_options
+from envlight.limits import MAX_EVAL_NORMALS, MAX_TRUTH_WIDTH
 
 
 @click.command()
 @click.argument("rig", type=click.Path(dir_okay=False))
 @click.option("--truth", required=True, type=click.Path(dir_okay=False), help="Ground-truth HDR panorama of the same scene (EXR/HDR; LDR is linearised).")
-@click.option("--normals", type=click.IntRange(min=400), default=1000, show_default=True, help="Fibonacci normals for the diffuse irradiance comparison.")
-@click.option("--truth-width", type=click.IntRange(min=16), default=256, show_default=True, help="Integrate the truth area-downsampled to this width.")
+@click.option("--normals", type=click.IntRange(400, MAX_EVAL_NORMALS), default=1000, show_default=True, help="Fibonacci normals for the diffuse irradiance comparison.")
+@click.option("--truth-width", type=click.IntRange(16, MAX_TRUTH_WIDTH), default=256, show_default=True, help="Integrate the truth area-downsampled to this width.")
 @click.option("--key-share", type=click.FloatRange(0, 1), default=0.25, show_default=True, help="Minimum share of the irradiance facing it for the truth's brightest compact source to count as its key light.")
 @click.option("--json", "json_out", type=click.Path(dir_okay=False, allow_dash=True), default="-", show_default=True, help="Where to write the JSON ('-' = stdout).")
 @input_options

@@ -8,8 +8,10 @@ from typing import Any
 import click
 
 from envlight.cli.options import finish, info, input_options
+from envlight.limits import MAX_BRACKET_FRAMES, MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
 
 MODES = ("auto", "pseudo", "bracket")
+PHYSICAL = f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds"
 
 
 def parse_number_list(text: str, option: str, *, fractions: bool) -> list[float]:
@@ -37,6 +39,7 @@ def parse_number_list(text: str, option: str, *, fractions: bool) -> list[float]
 
 def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | None) -> tuple[list[float], str]:
     """Exposure time of every frame (seconds) and where it came from."""
+    from envlight.errors import ParameterError
     from envlight.hdr import ev_times
     from envlight.io import read_exposure_time
 
@@ -49,10 +52,10 @@ def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | No
         evs = parse_number_list(ev, "--ev", fractions=False)
         if len(evs) != len(paths):
             raise click.BadParameter(f"{len(evs)} value(s) for {len(paths)} frame(s); give one EV per frame, in the order of the files", param_hint="--ev")
-        for value in evs:
-            if abs(value) > 60:
-                raise click.BadParameter(f"EV {value:g} is outside [-60, 60]", param_hint="--ev")
-        return [float(t) for t in ev_times(evs)], "--ev (2^EV s)"
+        try:
+            return [float(t) for t in ev_times(evs)], "--ev (2^EV s)"
+        except ParameterError as exc:
+            raise click.BadParameter(str(exc), param_hint="--ev") from None
     else:
         times = []
         missing = []
@@ -60,8 +63,8 @@ def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | No
             seconds = read_exposure_time(path)
             if seconds is None:
                 missing.append(path)
-            elif not seconds > 0:
-                raise click.BadParameter(f"{path}: EXIF ExposureTime is {seconds!r}; exposure times must be > 0 seconds (override with --exposure-times)", param_hint="--exposure-times")
+            elif not MIN_EXPOSURE_TIME <= seconds <= MAX_EXPOSURE_TIME:
+                raise click.BadParameter(f"{path}: EXIF ExposureTime is {seconds!r}; exposure times must be within {PHYSICAL} (override with --exposure-times)", param_hint="--exposure-times")
             times.append(seconds if seconds is not None else 0.0)
         if missing:
             listed = ", ".join(missing)
@@ -70,8 +73,8 @@ def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | No
     if len(times) != len(paths):
         raise click.BadParameter(f"{len(times)} value(s) for {len(paths)} frame(s); give one time per frame, in the order of the files", param_hint=option)
     for item, value in zip(exposure_times.split(","), times):
-        if not value > 0:
-            raise click.BadParameter(f"{item.strip()!r} = {value:g} s; exposure times must be > 0 seconds", param_hint=option)
+        if not MIN_EXPOSURE_TIME <= value <= MAX_EXPOSURE_TIME:
+            raise click.BadParameter(f"{item.strip()!r} = {value:g} s; exposure times must be within {PHYSICAL}", param_hint=option)
     return times, source
 
 
@@ -125,6 +128,8 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
 
     if mode == "auto":
         mode = "pseudo" if len(inputs) == 1 and exposure_times is None and ev is None else "bracket"
+    if len(inputs) > MAX_BRACKET_FRAMES:
+        raise click.BadParameter(f"{len(inputs)} inputs; a bracket has at most {MAX_BRACKET_FRAMES} frames", param_hint="INPUTS")
     if mode == "pseudo" and len(inputs) != 1:
         raise click.BadParameter(f"the pseudo-HDR is made from one image; got {len(inputs)} inputs", param_hint="--mode")
     if mode == "pseudo" and (exposure_times is not None or ev is not None or align):

@@ -9,13 +9,14 @@ from typing import Any
 import click
 
 from envlight.io import DEFAULT_MAX_PIXELS
+from envlight.limits import MAX_JOBS, MAX_MAX_PIXELS
 
 
 def input_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--allow-aspect`` and ``--max-pixels``: how panoramas are accepted."""
     f = click.option(
         "--max-pixels",
-        type=click.IntRange(min=1),
+        type=click.IntRange(1, MAX_MAX_PIXELS),
         default=DEFAULT_MAX_PIXELS,
         show_default=True,
         help="Refuse images with more pixels than this (checked from the header, before decoding).",
@@ -47,7 +48,7 @@ def batch_options(f: Callable[..., Any]) -> Callable[..., Any]:
     options = [
         click.option("--glob", "pattern", metavar="PATTERN", help="In folders, take files whose name matches PATTERN (e.g. '*.jpg'). [default: every supported image]"),
         click.option("--recursive", is_flag=True, help="Descend into sub-folders (outputs mirror their relative paths under OUTDIR)."),
-        click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="Worker processes (each holds one image at a time)."),
+        click.option("-j", "--jobs", type=click.IntRange(1, MAX_JOBS), default=1, show_default=True, help="Worker processes (each holds one image at a time)."),
         click.option("--skip-existing", is_flag=True, help="Skip inputs whose OUTDIR folder already has a complete result (resume a run)."),
         click.option("--summary", type=click.Path(dir_okay=False), help="Write one JSON line per input here (path, status, error, lights, key light, seconds)."),
         click.option("--dask", metavar="ADDRESS", help="Run on the Dask cluster at ADDRESS (tcp://host:8786); needs envlight[dask] and a shared filesystem."),

@@ -7,6 +7,7 @@ from typing import Any
 import click
 
 from envlight.cli.options import info, input_options
+from envlight.limits import MAX_PREVIEW_PIXELS, MAX_PREVIEW_SIDE
 
 
 @click.command()
@@ -14,8 +15,8 @@ from envlight.cli.options import info, input_options
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="preview.png", show_default=True, help="PNG (or JPEG) to write.")
 @click.option("--lights", "lights_json", type=click.Path(dir_okay=False), help="Render this lights.json instead of detecting the panorama's rig.")
 @click.option("--rig", type=click.Choice(["adaptive", "full"]), default="adaptive", show_default=True, help="Rig to detect when --lights is not given.")
-@click.option("--width", type=click.IntRange(min=16), default=640, show_default=True, help="Width of each half in pixels.")
-@click.option("--height", type=click.IntRange(min=9), default=360, show_default=True, help="Height in pixels.")
+@click.option("--width", type=click.IntRange(16, MAX_PREVIEW_SIDE), default=640, show_default=True, help=f"Width of each half in pixels; width × height at most {MAX_PREVIEW_PIXELS}.")
+@click.option("--height", type=click.IntRange(9, MAX_PREVIEW_SIDE), default=360, show_default=True, help="Height in pixels.")
 @click.option("--fov", type=click.FloatRange(1, 170), default=50.0, show_default=True, help="Horizontal field of view in degrees.")
 @input_options
 @click.pass_context
@@ -27,14 +28,18 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
     from envlight.jobs import DetectJob, detect_panorama
     from envlight.preview import PreviewParams, render_preview
 
+    if width * height > MAX_PREVIEW_PIXELS:
+        raise click.BadParameter(f"{width}x{height} has {width * height} pixels per half, over {MAX_PREVIEW_PIXELS} (2048x1024)", param_hint="--width/--height")
     loaded = io.read_panorama(panorama, allow_aspect=options["allow_aspect"], max_pixels=options["max_pixels"])
     if lights_json:
         from envlight.errors import InputError
         from envlight.evaluate import rig_arrays
+        from envlight.preview import rig_effects
 
         document = io.read_json(lights_json)
         try:
             rig_arrays(document)  # lights[].direction / irradiance and ambient.sh, finite
+            rig_effects(document)
         except InputError as exc:
             raise click.BadParameter(f"{lights_json}: not a usable lights.json document ({exc})", param_hint="--lights") from None
     else:

@@ -1,0 +1,44 @@
+"""Upper bounds of every size and count a user can ask for (docs/robustness.md#limits).
+
+Constants only (no imports), so the command line can use them at start-up. A value past
+its bound is a parameter error (exit 2) before any input is read. The memory each costs
+at its bound is measured in docs/robustness.md; ``--max-pixels`` bounds what an *input*
+can make envlight allocate (the decoded image, a GPano canvas, a cube map of its size).
+"""
+
+from __future__ import annotations
+
+#: Largest ``--max-pixels`` (65536 × 65536): the limit itself needs a limit.
+MAX_MAX_PIXELS = 1 << 32
+#: ``envlight cubemap --face-size`` N (the default, width/4, is capped at it: a 16K
+#: panorama's); the six faces' 6·N² texels must also be within ``--max-pixels``.
+MAX_FACE_SIZE = 4096
+#: ``envlight equirect --width`` W (height W/2); W·W/2 must also be within ``--max-pixels``.
+MAX_EQUIRECT_WIDTH = 65536
+#: ``envlight detect --analysis-width`` (wider than the input means the input's own width).
+MAX_ANALYSIS_WIDTH = 65536
+#: ``envlight preview --width`` (of each half) and ``--height``, and their product: the
+#: ray caster costs ≈ 3 s and 250 MB per million pixels of each half.
+MAX_PREVIEW_SIDE = 4096
+MAX_PREVIEW_PIXELS = 2048 * 1024
+#: ``envlight eval --normals`` and ``--truth-width``: the diffuse comparison costs
+#: normals × truth pixels (10000 normals at 2048 columns: ≈ 9 s).
+MAX_EVAL_NORMALS = 10000
+MAX_TRUTH_WIDTH = 2048
+#: ``envlight detect --max-lights`` and ``--rounds``.
+MAX_LIGHTS = 256
+MAX_ROUNDS = 64
+#: ``-j/--jobs`` worker processes (each holds one image at a time).
+MAX_JOBS = 64
+#: Frames of one ``envlight hdr`` bracket (all are held in memory as 8-bit codes).
+MAX_BRACKET_FRAMES = 16
+#: Physical range of an exposure time in seconds (``--exposure-times``, ``--ev`` as
+#: 2^EV s, EXIF ExposureTime): 100 ns to about 2.8 hours.
+MIN_EXPOSURE_TIME = 1e-7
+MAX_EXPOSURE_TIME = 1e4
+#: ``envlight export --scale``.
+MAX_EXPORT_SCALE = 1e12
+#: Largest magnitude of a number in a lights.json read back (irradiance, SH, direction):
+#: as ``io.FLOAT_CEILING`` for pixels. Sums of squares of such values stay finite in
+#: float64, and times ``MAX_EXPORT_SCALE`` they stay finite.
+RIG_VALUE_CEILING = 1e30
