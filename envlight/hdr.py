@@ -365,7 +365,12 @@ def align_frames(frames: Sequence[np.ndarray], times: np.ndarray, *, max_bits: i
 
     order = [int(i) for i in np.argsort(times, kind="stable")]
     grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    mtb = cv2.createAlignMTB(max_bits=max_bits, exclude_range=4, cut=True)
+    # OpenCV's pyramid needs 2^max_bits pixels on the shorter side: smaller frames failed
+    # an assertion, or crashed the process (1×1), so fewer levels are used for them.
+    side = min(grey[0].shape[:2])
+    if side < 2:
+        raise ImageShapeError(f"frames of {grey[0].shape[1]}x{grey[0].shape[0]} are too small to align (2 pixels a side at least)")
+    mtb = cv2.createAlignMTB(max_bits=min(max_bits, side.bit_length() - 1), exclude_range=4, cut=True)
     shifts: dict[int, tuple[int, int]] = {}
     middle = len(order) // 2
     shifts[order[middle]] = (0, 0)
@@ -549,7 +554,10 @@ def merge_bracket(frames: Sequence[np.ndarray], times: Sequence[float], params: 
     notes: list[str] = []
     shifts = [(0, 0)] * len(checked)
     if params.align and len(checked) > 1:
-        checked, shifts = align_frames(checked, t, max_bits=params.align_bits)
+        if min(checked[0].shape[:2]) < 2:
+            notes.append(f"frames of {checked[0].shape[1]}x{checked[0].shape[0]} are too small to align; not aligned")
+        else:
+            checked, shifts = align_frames(checked, t, max_bits=params.align_bits)
     if params.response == "calibrate":
         response, note = calibrate_response(checked, t, samples=params.samples, smoothness=params.smoothness)
         kind = "calibrate" if note is None else "srgb"

@@ -953,15 +953,18 @@ class RawPhotoMetadata:
 
 
 def _plain(value: Any) -> Any:
-    """EXIF values (IFDRational, tuples of them) as plain floats/tuples/str/bytes."""
+    """EXIF values (IFDRational, tuples of them) as plain floats/tuples/str/bytes; a
+    rational with a zero denominator (Pillow's nan or inf) becomes None, so no non-finite
+    number leaves the reader."""
     if isinstance(value, tuple):
         return tuple(_plain(v) for v in value)
     if isinstance(value, (str, bytes, int)):
         return value
     try:
-        return float(value)  # IFDRational; a 0/0 rational becomes nan
-    except (TypeError, ValueError, ZeroDivisionError):
+        number = float(value)  # IFDRational
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError):
         return str(value)
+    return number if math.isfinite(number) else None
 
 
 def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
@@ -1068,9 +1071,11 @@ def _json_tags(tags: dict[str, Any]) -> str:
 def _tags_from_json(text: str) -> dict[str, Any]:
     def restore(value: Any) -> Any:
         if isinstance(value, dict) and set(value) == {"bytes"}:
-            return bytes.fromhex(str(value["bytes"]))
+            return bytes.fromhex(str(value["bytes"]))  # ValueError if not hex: the attribute is unreadable
         if isinstance(value, list):
             return tuple(restore(v) for v in value)
+        if isinstance(value, float) and not math.isfinite(value):  # JSON NaN / Infinity
+            return None
         return value
 
     tags = json.loads(text)
@@ -1108,7 +1113,7 @@ def _exr_photo_metadata(path: Path) -> RawPhotoMetadata:
             continue
         try:
             parts[part] = _tags_from_json(str(text))
-        except ValueError as exc:  # json.JSONDecodeError is a ValueError
+        except (ValueError, RecursionError) as exc:  # json.JSONDecodeError is a ValueError; RecursionError: nested too deeply
             problems.append(f"EXR attribute {METADATA_ATTRIBUTES[part]} unreadable ({_short(exc)})")
     return RawPhotoMetadata(packet, parts["exif"], parts["gps"], tuple(problems))
 

@@ -147,8 +147,8 @@ def parse_gpano(xmp: bytes | None) -> tuple[dict[str, str], list[str]]:
     packet = xmp[start : end + len(b"</x:xmpmeta>")] if start >= 0 and end > start else xmp
     try:
         root = ET.fromstring(packet)
-    except ET.ParseError as exc:
-        return {}, [f"XMP packet is not well-formed XML ({exc}); GPano fields ignored"]
+    except (ET.ParseError, LookupError, ValueError, RecursionError) as exc:  # LookupError: encoding='foo'
+        return {}, [f"XMP packet is not well-formed XML ({type(exc).__name__}: {str(exc)[:120]}); GPano fields ignored"]
     found: dict[str, str] = {}
     for element in root.iter():
         for key, value in element.attrib.items():

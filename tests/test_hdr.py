@@ -581,7 +581,7 @@ def test_photo_metadata_round_trips_through_exr_attributes(tmp_path):
     back = io.read_photo_metadata(path)
     assert back.xmp == raw.xmp and back.exif == raw.exif and back.problems == ()
     assert {k: v for k, v in back.gps.items() if k != "GPSTimeStamp"} == {k: v for k, v in raw.gps.items() if k != "GPSTimeStamp"}
-    assert back.gps["GPSTimeStamp"][:2] == (6.0, 0.0) and math.isnan(back.gps["GPSTimeStamp"][2])
+    assert back.gps["GPSTimeStamp"] == (6.0, 0.0, None)  # no non-finite number leaves the reader (issue 18)
     assert io.photo_metadata_attributes(io.RawPhotoMetadata(None, {}, {})) == {}
     # an EXR without them, and a garbled attribute: empty parts, never an exception
     io.write_exr(tmp_path / "none.exr", np.zeros((4, 8, 3), np.float32))
@@ -613,7 +613,7 @@ def test_cli_bracket_carries_the_photos_metadata(tmp_path, capsys):
 
 
 _TAG_VALUES = st.recursive(
-    st.one_of(st.text(max_size=12), st.integers(-10**6, 10**6), st.floats(allow_nan=False, width=64), st.binary(max_size=8)),
+    st.one_of(st.none(), st.text(max_size=12), st.integers(-10**6, 10**6), st.floats(allow_nan=False, allow_infinity=False), st.binary(max_size=8)),
     lambda inner: st.lists(inner, max_size=3).map(tuple),
     max_leaves=6,
 )
@@ -622,7 +622,7 @@ _TAG_VALUES = st.recursive(
 @settings(max_examples=60, deadline=None)
 @given(st.dictionaries(st.text(min_size=1, max_size=10), _TAG_VALUES, max_size=4))
 def test_exif_tags_round_trip_through_json_attributes(tags):
-    # the shapes io._plain gives EXIF values: str, int, float, bytes and tuples of them
+    # the shapes io._plain gives EXIF values: str, int, finite float, None (a 0/0 rational), bytes and tuples of them
     assert io._tags_from_json(io._json_tags(tags)) == tags
 
 

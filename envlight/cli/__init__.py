@@ -69,6 +69,8 @@ def main(argv: list[str] | None = None) -> None:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = sys.argv[1:] if argv is None else argv
     verbose = any(a in ("-v", "--verbose") for a in args)
+    if argv is None:  # the process is envlight's own (console script, python -m envlight)
+        _quiet_threads(verbose)
     try:
         # standalone_mode=False makes click *return* the code of a click.exceptions.Exit
         # raised inside a command (e.g. by options.finish) instead of raising it.
@@ -88,6 +90,17 @@ def main(argv: list[str] | None = None) -> None:
         _report(exc, verbose, internal=True)
         sys.exit(INTERNAL_ERROR_EXIT_CODE)
     sys.exit(returned if isinstance(returned, int) and not isinstance(returned, bool) else 0)
+
+
+def _quiet_threads(verbose: bool) -> None:
+    """Without ``-v``, an exception that ends a background thread prints nothing: such
+    threads only get work ahead (maps, imports), and whoever needs their result re-raises
+    the failure in one line (e.g. ``cubemap --face-size`` past memory). With ``-v`` the
+    traceback is printed as usual."""
+    import threading
+
+    if not verbose:
+        threading.excepthook = lambda args: None
 
 
 def _report(exc: BaseException, verbose: bool, *, internal: bool = False, path: Any = None) -> None:
