@@ -38,7 +38,7 @@ import numpy as np
 
 from envlight import frame
 from envlight.errors import ImageShapeError, ParameterError, check_choice
-from envlight.limits import MAX_FACE_SIZE
+from envlight.limits import MAX_EQUIRECT_WIDTH, MAX_FACE_SIZE
 
 #: Face order used everywhere (names for files ``<stem>_<face>.exr``).
 FACES = ("px", "nx", "py", "ny", "pz", "nz")
@@ -516,6 +516,13 @@ def _store(target: np.ndarray, face: np.ndarray) -> None:
         target[...] = face
 
 
+def to_half(array: np.ndarray) -> np.ndarray:
+    """``array`` as float16, clamped to ±65504 (NaN kept), with no float32 temporaries."""
+    half = np.empty(np.shape(array), np.float16)
+    _store(half, np.asarray(array))
+    return half
+
+
 def assemble(
     faces: tuple[np.ndarray, ...] | list[np.ndarray],
     layout: str = "hcross",
@@ -669,7 +676,8 @@ def cube_to_equirect(
     filter: str = "bilinear",
 ) -> np.ndarray:
     """Resample six faces (:data:`FACES` order, ``(N, N, 3)``) back to a ``(W/2, W, 3)``
-    equirectangular panorama (envlight-v1), ``width`` default ``4 N``.
+    equirectangular panorama (envlight-v1), ``width`` default ``4 N`` capped at
+    :data:`envlight.limits.MAX_EQUIRECT_WIDTH` (8192; also the largest allowed).
 
     Each panorama pixel centre (:func:`envlight.frame.direction_grid`) is looked up on its
     face (:func:`envlight_to_face_texel`) with bilinear or nearest sampling; samples within
@@ -680,13 +688,30 @@ def cube_to_equirect(
     if len(faces) != 6 or any(f.shape != faces[0].shape for f in faces) or faces[0].shape[0] != faces[0].shape[1]:
         raise ImageShapeError("cube_to_equirect needs 6 square faces of the same shape")
     size = faces[0].shape[0]
-    width = int(width or 4 * size)
-    if width < 2 or width % 2:
-        raise ParameterError(f"width={width!r} must be an even number >= 2")
+    width = int(width or min(4 * size, MAX_EQUIRECT_WIDTH))
+    if width < 2 or width % 2 or width > MAX_EQUIRECT_WIDTH:
+        raise ParameterError(f"width={width!r} must be an even number in [2, {MAX_EQUIRECT_WIDTH}]")
     height = width // 2
-    face, i, j = envlight_to_face_texel(frame.direction_grid(height, width, dtype=np.float64), size)
-    map_x = (face * size + np.clip(i, 0.0, size - 1.0)).astype(np.float32)
-    map_y = np.clip(j, 0.0, size - 1.0).astype(np.float32)
     atlas = np.concatenate([np.asarray(f, dtype=np.float32) for f in faces], axis=1)
     interpolation = cv2.INTER_LINEAR if filter == "bilinear" else cv2.INTER_NEAREST
-    return cv2.remap(atlas, map_x, map_y, interpolation, borderMode=cv2.BORDER_REPLICATE)
+    out = np.empty((height, width, atlas.shape[2]), np.float32)
+    # bands of rows: the float64 direction and texel maps cost ≈ 170 B a pixel, which for
+    # a 16384-wide panorama was 23.7 GB at once (docs/robustness.md, limits)
+    elevation = frame.row_elevations(height)
+    azimuth = frame.column_azimuths(width)
+    rows = max(1, EQUIRECT_BAND_PIXELS // width)
+    for top in range(0, height, rows):
+        band = elevation[top : top + rows]
+        directions = np.empty((band.size, width, 3), np.float64)
+        directions[..., 0] = np.sin(azimuth)[None, :] * np.cos(band)[:, None]
+        directions[..., 1] = np.sin(band)[:, None]
+        directions[..., 2] = -np.cos(azimuth)[None, :] * np.cos(band)[:, None]
+        face, i, j = envlight_to_face_texel(directions, size)
+        map_x = (face * size + np.clip(i, 0.0, size - 1.0)).astype(np.float32)
+        map_y = np.clip(j, 0.0, size - 1.0).astype(np.float32)
+        out[top : top + band.size] = cv2.remap(atlas, map_x, map_y, interpolation, borderMode=cv2.BORDER_REPLICATE).reshape(band.size, width, -1)
+    return out
+
+
+#: Panorama pixels :func:`cube_to_equirect` maps at a time (≈ 170 MB of scratch).
+EQUIRECT_BAND_PIXELS = 1 << 20

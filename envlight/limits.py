@@ -10,11 +10,14 @@ from __future__ import annotations
 
 #: Largest ``--max-pixels`` (65536 × 65536): the limit itself needs a limit.
 MAX_MAX_PIXELS = 1 << 32
-#: ``envlight cubemap --face-size`` N (the default, width/4, is capped at it: a 16K
-#: panorama's); the six faces' 6·N² texels must also be within ``--max-pixels``.
-MAX_FACE_SIZE = 4096
-#: ``envlight equirect --width`` W (height W/2); W·W/2 must also be within ``--max-pixels``.
-MAX_EQUIRECT_WIDTH = 65536
+#: ``envlight cubemap --face-size`` N (the default, width/4, is capped at it: an 8K
+#: panorama's); the six faces' 6·N² texels must also be within ``--max-pixels``. A half
+#: hcross at 2048 took 3 s and 0.87 GB, at 3072 8 s and 1.76 GB, at 4096 12 s and 3.1 GB.
+MAX_FACE_SIZE = 2048
+#: ``envlight equirect --width`` W (height W/2; the default, 4 × the face size, is capped
+#: at it); W·W/2 must also be within ``--max-pixels``. At 16384 the mapping took 21 s and
+#: the EXR's compression 23–35 s more, at 8192 a quarter of that.
+MAX_EQUIRECT_WIDTH = 8192
 #: ``envlight detect --analysis-width`` (wider than the input means the input's own width).
 MAX_ANALYSIS_WIDTH = 65536
 #: ``envlight preview --width`` (of each half) and ``--height``, and their product: the
@@ -22,9 +25,10 @@ MAX_ANALYSIS_WIDTH = 65536
 MAX_PREVIEW_SIDE = 4096
 MAX_PREVIEW_PIXELS = 2048 * 1024
 #: ``envlight eval --normals`` and ``--truth-width``: the diffuse comparison costs
-#: normals × truth pixels (10000 normals at 2048 columns: ≈ 9 s).
-MAX_EVAL_NORMALS = 10000
-MAX_TRUTH_WIDTH = 2048
+#: normals × truth pixels, the shadow matte grows faster than the truth's pixels (2048
+#: columns with 10000 normals: 16 s and 1.4 GB; 1024 columns: 1.4 GB at any count).
+MAX_EVAL_NORMALS = 5000
+MAX_TRUTH_WIDTH = 1024
 #: ``envlight detect --max-lights`` and ``--rounds``.
 MAX_LIGHTS = 256
 MAX_ROUNDS = 64

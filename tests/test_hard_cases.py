@@ -227,8 +227,8 @@ def test_cubemap_face_size_is_bounded_and_no_thread_traceback(tmp_path: Path) ->
     """--face-size 65536 began allocating 288 GiB, and the map-building thread's traceback
     reached stderr. Now: exit 2 before any work, one line, no traceback (real process)."""
     path = write_jpeg(tmp_path / "pano.jpg", scene())
-    for args, fragment in ((["--face-size", "65536"], "1<=x<=4096"),
-                           (["--face-size", "2048", "--max-pixels", "1000000"], "over --max-pixels=1000000")):
+    for args, fragment in ((["--face-size", "65536"], "1<=x<=2048"),
+                           (["--face-size", "1024", "--max-pixels", "1000000"], "over --max-pixels=1000000")):
         run = subprocess.run([sys.executable, "-m", "envlight", "cubemap", str(path), "-o", str(tmp_path / "c.exr"), *args],
                              capture_output=True, text=True, timeout=20, cwd=tmp_path)
         assert run.returncode == 2, run.stderr
@@ -259,7 +259,7 @@ def test_resolved_face_size_is_capped() -> None:
 
     assert CubemapParams().resolved_face_size(65536) == limits.MAX_FACE_SIZE
     assert CubemapParams().resolved_face_size(512) == 128
-    with pytest.raises(ParameterError, match="4096"):
+    with pytest.raises(ParameterError, match="2048"):
         CubemapParams(face_size=limits.MAX_FACE_SIZE + 1)
 
 
@@ -276,8 +276,8 @@ def small_files(tmp_path_factory) -> dict[str, str]:
     "preview {pano} -o {dir}/p.png --width 5000",
     "preview {pano} -o {dir}/p.png --width 4096 --height 4096",  # each side allowed, the product not
     "preview {pano} -o {dir}/p.png --height 5000",
-    "eval {rig} --truth {pano} --normals 20000",
-    "eval {rig} --truth {pano} --truth-width 4096",
+    "eval {rig} --truth {pano} --normals 5001",
+    "eval {rig} --truth {pano} --truth-width 1025",
     "detect {pano} -o {dir}/o --max-lights 1000",
     "detect {pano} -o {dir}/o --rounds 100",
     "detect {pano} -o {dir}/o --analysis-width 100000",
@@ -286,9 +286,9 @@ def small_files(tmp_path_factory) -> dict[str, str]:
     "detect {pano} -o {dir}/o --yaw inf",
     "detect {pano} -o {dir}/o --yaw nan",
     "detect {pano} -o {dir}/o --yaw 1e300",
-    "equirect {pano} -o {dir}/e.exr --width 65538",
+    "equirect {pano} -o {dir}/e.exr --width 8194",
     "export {rig} --to gltf -o - --scale 1e13",
-    "cubemap {pano} -o {dir}/c.exr --face-size 4097",
+    "cubemap {pano} -o {dir}/c.exr --face-size 2049",
     "hdr " + " ".join(["{pano}"] * 17) + " -o {dir}/h.exr --ev=" + ",".join(["0"] * 17),
 ])
 def test_sizes_past_their_bound_are_exit_2(small_files: dict[str, str], capsys, command: str) -> None:

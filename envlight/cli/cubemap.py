@@ -55,8 +55,12 @@ def write_cube_images(images: list[Any], paths: list[Path], fmt: str, dtype: str
 
     if fmt == "png" and kind != "ldr":
         raise ParameterError("--format=png needs an LDR (JPEG/PNG/TIFF) input; use exr or hdr for HDR input")
+    from envlight.cubemap import to_half
+
     for image, path in zip(images, paths):
         if fmt == "exr":
+            if dtype == "half" and image.dtype != np.float16:  # an equirect panorama: one float16 copy only
+                image = to_half(image)
             io.write_exr(path, image, dtype=dtype, attributes=attributes, compression=compression)
         elif fmt == "hdr":
             io.write_hdr(path, image)

@@ -56,7 +56,7 @@ def read_cube(path: str, layout: str, vcross_style: str | None, max_pixels: int)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Output panorama (one input). [default: <input stem>_equirect.<format> in the current folder]")
 @click.option("--layout", type=click.Choice(["auto", "hcross", "vcross", "faces", "strip"]), default="auto", show_default=True, help="Input layout; auto reads the envlight:layout EXR attribute, a *_px name, or the aspect ratio.")
 @click.option("--vcross-style", type=click.Choice(["rotated", "unrotated"]), help="vcross -Z cell style. [default: from the EXR header, else rotated]")
-@click.option("--width", type=click.IntRange(2, MAX_EQUIRECT_WIDTH), help=f"Panorama width (even, at most {MAX_EQUIRECT_WIDTH}; height = width/2; width²/2 within --max-pixels). [default: 4 x face size]")
+@click.option("--width", type=click.IntRange(2, MAX_EQUIRECT_WIDTH), help=f"Panorama width (even, at most {MAX_EQUIRECT_WIDTH}; height = width/2; width²/2 within --max-pixels). [default: 4 x face size, at most {MAX_EQUIRECT_WIDTH}]")
 @click.option("--filter", "filter_", type=click.Choice(["bilinear", "nearest"]), default="bilinear", show_default=True)
 @click.option("--dtype", type=click.Choice(["half", "float"]), default="float", show_default=True, help="EXR sample type.")
 @click.option("--format", "fmt", type=click.Choice(["exr", "hdr", "png"]), help="exr, hdr or png (LDR input only). [default: from -o, else exr]")
@@ -83,7 +83,7 @@ def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layo
 
     def work(path: str) -> None:
         faces, used, kind = read_cube(path, layout, vcross_style, max_pixels)
-        size = width if width is not None else 4 * faces[0].shape[0]
+        size = width if width is not None else min(4 * faces[0].shape[0], MAX_EQUIRECT_WIDTH)
         if size * (size // 2) > max_pixels:
             raise ParameterError(f"{path}: a {size}x{size // 2} panorama has {size * (size // 2)} pixels, over --max-pixels={max_pixels} (give a smaller --width)")
         pano = cube_to_equirect(faces, width, filter=filter_)
