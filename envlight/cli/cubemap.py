@@ -90,7 +90,8 @@ def _prepare_quietly(width: int, height: int, params: Any) -> None:
 
 def read_prepared(path: str, params: Any, *, allow_aspect: bool, max_pixels: int) -> Any:
     """``io.read_panorama``, with the cube maps for its size computed meanwhile in a thread
-    (they depend only on the header's size; a refused size starts no thread)."""
+    (they depend only on the header's size; a refused size starts no thread, and a file
+    that fails to decode is reported without waiting for it)."""
     import threading
 
     from envlight import io
@@ -101,11 +102,13 @@ def read_prepared(path: str, params: Any, *, allow_aspect: bool, max_pixels: int
     if width * height <= max_pixels and (allow_aspect or width == 2 * height):
         worker = threading.Thread(target=_prepare_quietly, args=(width, height, params), daemon=True)
         worker.start()
-    try:
-        return io.read_panorama(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
-    finally:
-        if worker is not None:
-            worker.join()
+    panorama = io.read_panorama(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
+    # joined only for a panorama that decoded: a 69-byte PNG claiming 16384x8192 is refused
+    # at once instead of after 4.7 s and 1.5 GB of maps for the size its header claims
+    # (the daemon thread is abandoned, and ends with the process)
+    if worker is not None:
+        worker.join()
+    return panorama
 
 
 def cube_to_files(panorama: Any, params: Any, output: str, fmt: str, dtype: str, compression: str = EXR_COMPRESSION) -> list[Path]:
