@@ -514,6 +514,11 @@ def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndar
     if image is None:
         detail = f" ({complaints[-1][:120]})" if complaints else ""
         raise InputError(f"{path}: cannot decode as {path.suffix[1:].upper()} (corrupt, truncated or mislabelled file){detail}")
+    if image.dtype in (np.float64, np.float16):  # a float64/half TIFF: HDR like float32 (overflow to inf, zeroed later)
+        with np.errstate(over="ignore"):
+            image = image.astype(np.float32)
+    if image.dtype not in (np.uint8, np.uint16, np.float32):  # before OpenCV's colour conversion, which refuses them
+        raise ImageShapeError(f"{path}: unsupported sample type {image.dtype} (expected 8/16-bit or float)")
     if image.ndim == 2:
         image = image[:, :, None]
     channels = image.shape[2]
@@ -525,8 +530,6 @@ def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndar
         image = image[:, :, :3] if bgr else cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2RGB)
     else:
         raise ImageShapeError(f"{path}: {channels} channels; expected 1 (grey), 3 (RGB) or 4 (RGBA)")
-    if image.dtype not in (np.uint8, np.uint16, np.float32):
-        raise ImageShapeError(f"{path}: unsupported sample type {image.dtype} (expected 8/16-bit or float)")
     return image
 
 

@@ -207,7 +207,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
     import numpy as np
 
     from envlight.detect import analysis_image, at_clip_level, detect
-    from envlight.metadata import PhotoMetadata, place_in_canvas
+    from envlight.metadata import PhotoMetadata, place_in_canvas, wrap_degrees
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
 
@@ -243,7 +243,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any) -> tuple
         clipped = None if clipped is None else np.roll(clipped, -shift, axis=1)
         valid = None if valid is None else np.roll(valid, -shift, axis=1)
         if metadata.heading_deg is not None:
-            metadata = dataclasses.replace(metadata, heading_deg=(metadata.heading_deg + applied) % 360.0)
+            metadata = dataclasses.replace(metadata, heading_deg=wrap_degrees(metadata.heading_deg + applied))
         extra["yaw_deg"] = applied
     result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid)
     document = rig_document(result, reference, extra_params=job.record())

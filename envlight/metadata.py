@@ -131,6 +131,12 @@ class PhotoMetadata:
 # --------------------------------------------------------------------------- XMP
 
 
+def wrap_degrees(value: float) -> float:
+    """``value`` in [0, 360): ``% 360`` alone gives 360.0 for a tiny negative angle (−1e-300)."""
+    wrapped = value % 360.0
+    return 0.0 if wrapped >= 360.0 else wrapped
+
+
 def parse_gpano(xmp: bytes | None) -> tuple[dict[str, str], list[str]]:
     """The GPano properties of an XMP packet as strings, and warnings.
 
@@ -317,7 +323,7 @@ def parse_metadata(xmp: bytes | None, exif: dict[str, Any], gps: dict[str, Any],
     warnings += xmp_warnings
     heading = _number(fields, "PoseHeadingDegrees", warnings)
     if heading is not None:
-        heading = float(heading) % 360.0
+        heading = wrap_degrees(float(heading))
         sources["heading_deg"] = "xmp"
     projection = fields.get("ProjectionType")
     if projection is not None:
@@ -434,7 +440,7 @@ def apply_overrides(
     sources = dict(metadata.sources)
     for key, value in (("latitude", latitude), ("longitude", longitude), ("heading_deg", heading_deg)):
         if value is not None:
-            changes[key] = float(value) % 360.0 if key == "heading_deg" else float(value)
+            changes[key] = wrap_degrees(float(value)) if key == "heading_deg" else float(value)
             sources[key] = "override"
     if time is not None:
         if time.tzinfo is not None and time.utcoffset() is not None:

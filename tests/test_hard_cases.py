@@ -391,6 +391,33 @@ def test_aligning_tiny_frames(shape: tuple[int, int]) -> None:
     assert (shape[0] < 2) == any("too small to align" in n for n in result.notes)
 
 
+def test_a_tiny_negative_heading_wraps_into_0_360() -> None:
+    """Found by the fuzz test: −1e-300 % 360 is 360.0 in floating point."""
+    assert parse_metadata(gpano_xmp({"PoseHeadingDegrees": -1e-300}), {}, {}).heading_deg == 0.0
+    assert PhotoOverrides(heading_deg=-1e-300).apply(PhotoMetadata()).heading_deg == 0.0
+
+
+@pytest.mark.parametrize("dtype, code", [(np.float64, 0), (np.int16, 1), (np.int32, 1), (np.int8, 1)])
+def test_tiff_sample_types(tmp_path: Path, capsys, dtype: type, code: int) -> None:
+    """An RGB TIFF of float64 or signed integers reached OpenCV's colour conversion, which
+    refuses them (exit 4). float64 is now read as HDR like float32 (values past float32
+    become inf, then 0 and counted); signed integers are a one-line error."""
+    import cv2
+
+    path = tmp_path / "samples.tif"
+    values = np.full((16, 32, 3), 3, dtype)
+    if dtype == np.float64:
+        values[0, 0] = 1e300
+    assert cv2.imwrite(str(path), values)
+    status, _, err = _run(["-q", "detect", str(path), "-o", str(tmp_path / "out"), "--no-images"], capsys)
+    assert status == code, err
+    if code:
+        assert f"unsupported sample type {np.dtype(dtype).name}" in err and len(err.strip().splitlines()) == 1
+    else:
+        document = json.loads((tmp_path / "out/samples/lights.json").read_text())
+        assert document["input"]["kind"] == "hdr" and document["input"]["nonfinite_pixels"] == 1
+
+
 def test_xmp_with_an_unknown_encoding_is_a_warning() -> None:
     """expat raises LookupError (not ParseError) for encoding='foo': it escaped parse_gpano."""
     fields, warnings = parse_gpano(b"<?xml version='1.0' encoding='foo'?><a/>")
