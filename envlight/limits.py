@@ -32,6 +32,11 @@ MAX_TRUTH_WIDTH = 1024
 #: ``envlight detect --max-lights`` and ``--rounds``.
 MAX_LIGHTS = 256
 MAX_ROUNDS = 64
+#: ``envlight detect --alpha`` and ``--beta`` (eq 4.2, ``g = α f + β``): pixels reach
+#: 1e30 (``io.FLOAT_CEILING``) × 255 on the levels scale, so a larger gain overflowed
+#: float32 (numpy RuntimeWarnings on stderr); the thesis uses α = 7.2857, β = −1602.86.
+MAX_CONTRAST_GAIN = 1e4
+MAX_CONTRAST_OFFSET = 1e9
 #: ``-j/--jobs`` worker processes (each holds one image at a time).
 MAX_JOBS = 64
 #: Frames of one ``envlight hdr`` bracket (all are held in memory as 8-bit codes).

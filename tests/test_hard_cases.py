@@ -283,6 +283,8 @@ def small_files(tmp_path_factory) -> dict[str, str]:
     "detect {pano} -o {dir}/o --analysis-width 100000",
     "detect {pano} -o {dir}/o -j 1000",
     "detect {pano} -o {dir}/o --max-pixels 8589934592",
+    "detect {pano} -o {dir}/o --alpha 1e308",  # overflowed float32 (RuntimeWarnings on stderr)
+    "detect {pano} -o {dir}/o --beta -1e10",
     "detect {pano} -o {dir}/o --yaw inf",
     "detect {pano} -o {dir}/o --yaw nan",
     "detect {pano} -o {dir}/o --yaw 1e300",

@@ -8,15 +8,15 @@ from typing import Any
 import click
 
 from envlight.cli.options import batch_options, finish, input_options, output_dir_option
-from envlight.limits import MAX_ANALYSIS_WIDTH, MAX_LIGHTS, MAX_ROUNDS
+from envlight.limits import MAX_ANALYSIS_WIDTH, MAX_CONTRAST_GAIN, MAX_CONTRAST_OFFSET, MAX_LIGHTS, MAX_ROUNDS
 
 
 def detect_options(f: Any) -> Any:
     """The detection parameters (also used by ``envlight run``)."""
     options = [
         click.option("--thesis", is_flag=True, help="Reproduce the thesis literally: encoded values, levels-read eq 4.2, one round, bbox size, eq 4.8 CCT."),
-        click.option("--alpha", type=float, help="Eq 4.2 contrast gain α. [default: 1; thesis 7.2857 = levels 220-255]"),
-        click.option("--beta", type=float, help="Eq 4.2 contrast offset β. [default: 0; thesis -1602.86]"),
+        click.option("--alpha", type=click.FloatRange(-MAX_CONTRAST_GAIN, MAX_CONTRAST_GAIN), help=f"Eq 4.2 contrast gain α, within ±{MAX_CONTRAST_GAIN:g}. [default: 1; thesis 7.2857 = levels 220-255]"),
+        click.option("--beta", type=click.FloatRange(-MAX_CONTRAST_OFFSET, MAX_CONTRAST_OFFSET), help=f"Eq 4.2 contrast offset β, within ±{MAX_CONTRAST_OFFSET:g}. [default: 0; thesis -1602.86]"),
         click.option("--threshold", type=click.FloatRange(0, 1, min_open=True), help="Eq 4.4 threshold t (pixels > t·max). [default: 0.9]"),
         click.option("--grow", type=click.FloatRange(0, 1, min_open=True), help="Grow regions down to this fraction of the peak. [default: 0.9 LDR, 0.02 HDR]"),
         click.option("--rounds", type=click.IntRange(1, MAX_ROUNDS), help="Threshold rounds, each finding dimmer lights. [default: 4; thesis 1]"),
