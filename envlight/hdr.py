@@ -271,7 +271,10 @@ def calibrate_response(frames: Sequence[np.ndarray], times: np.ndarray, *, sampl
     if not (0 < int(math.sqrt(samples * w / h)) <= w):
         return srgb_response(), "calibration impossible on a frame this small; sRGB response used"
     calibrate = cv2.createCalibrateDebevec(samples, float(smoothness), False)  # (samples, lambda, random)
-    raw = calibrate.process([np.ascontiguousarray(f) for f in frames], np.asarray(times, dtype=np.float32))
+    try:
+        raw = calibrate.process([np.ascontiguousarray(f) for f in frames], np.asarray(times, dtype=np.float32))
+    except cv2.error:  # its own grid rule refuses some shapes the test above lets through (1 x 20000)
+        return srgb_response(), f"calibration impossible on {w}x{h} frames; sRGB response used"
     log_r = np.log(np.where(np.isfinite(raw) & (raw > 0), raw, np.nan).reshape(CODES, 3).astype(np.float64))
     srgb = srgb_response()
     for c in range(3):

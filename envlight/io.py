@@ -38,6 +38,9 @@ REDUCE_FACTORS = (1, 2, 4, 8)
 #: no scene radiance comes near it, and sums over a 16K-wide row of such values (SH
 #: projection, eq 4.2 on the 0–255 scale) would overflow float32 to inf.
 FLOAT_CEILING = 1e30
+#: Finite HDR samples of smaller magnitude (subnormal floats, 1e-45) are read as 0: an
+#: image of them made eq 4.3's scale 2 / (min + max) overflow float32 (issue 18).
+FLOAT_FLOOR = 1e-30
 
 
 @dataclass(frozen=True)
@@ -595,7 +598,9 @@ def _to_panorama(raw: np.ndarray, path: str, *, linearise: bool) -> Panorama:
         )
     pixels = np.ascontiguousarray(raw, dtype=np.float32)
     with np.errstate(invalid="ignore"):  # NaN compares False: counted below as non-finite
-        finite = (np.abs(pixels) <= np.float32(FLOAT_CEILING)).all(axis=2)
+        magnitude = np.abs(pixels)
+        finite = (magnitude <= np.float32(FLOAT_CEILING)).all(axis=2)
+        np.copyto(pixels, np.float32(0.0), where=magnitude < np.float32(FLOAT_FLOOR))
     nonfinite = int(pixels.shape[0] * pixels.shape[1] - np.count_nonzero(finite))
     if nonfinite:
         pixels[~finite] = 0.0

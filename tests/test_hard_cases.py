@@ -420,6 +420,32 @@ def test_tiff_sample_types(tmp_path: Path, capsys, dtype: type, code: int) -> No
         assert document["input"]["kind"] == "hdr" and document["input"]["nonfinite_pixels"] == 1
 
 
+def test_subnormal_hdr_pixels_read_as_zero(tmp_path: Path, capsys) -> None:
+    """An EXR of 1e-45 (subnormal) pixels: eq 4.3's 2 / (min + max) overflowed float32
+    (a RuntimeWarning on stderr, inf in normalised.exr). They are read as 0 now, so the
+    image is black; the 1e-8 … 1e8 range of round one is untouched."""
+    path = tmp_path / "subnormal.exr"
+    pixels = np.full((16, 32, 3), 1e-45, np.float32)
+    pixels[0, 0] = 1e-8
+    io.write_exr(path, pixels)
+    read = io.read_panorama(path).pixels
+    assert read[0, 0, 0] == np.float32(1e-8) and np.count_nonzero(read) == 3
+    code, _, err = _run(["detect", str(path), "-o", str(tmp_path / "out"), "--keep-stages", "--no-images"], capsys)
+    assert code == 0 and "Warning" not in err
+    for stage in ("luminance", "contrast", "normalised"):
+        assert np.isfinite(io.read_panorama(tmp_path / "out/subnormal" / f"{stage}.exr", allow_aspect=True).pixels).all()
+
+
+def test_pseudo_hdr_of_a_one_row_image(tmp_path: Path, capsys) -> None:
+    """OpenCV's response calibration asserted on a 20000x1 image (exit 4): sRGB with a note."""
+    from PIL import Image
+
+    path = tmp_path / "row.png"
+    Image.fromarray(np.random.default_rng(0).integers(0, 256, (1, 20000, 3), dtype=np.uint8)).save(path)
+    code, _, err = _run(["hdr", str(path), "-o", str(tmp_path / "row.exr"), "--allow-aspect"], capsys)
+    assert code == 0 and "calibration impossible on 20000x1 frames" in err and (tmp_path / "row.exr").exists()
+
+
 def test_xmp_with_an_unknown_encoding_is_a_warning() -> None:
     """expat raises LookupError (not ParseError) for encoding='foo': it escaped parse_gpano."""
     fields, warnings = parse_gpano(b"<?xml version='1.0' encoding='foo'?><a/>")
