@@ -1014,12 +1014,12 @@ def _ldr_photo_metadata(path: Path) -> RawPhotoMetadata:
             xmp = _pillow_photo_metadata(path, exif, gps, problems, skip_oversized=skip_oversized)
             break
         except ValueError as exc:
-            if skip_oversized:
-                problems.append(f"metadata unreadable ({_short(exc)})")
-            else:
-                problems.append(f"oversized metadata ignored ({_short(exc)})")
-                exif.clear()
-                gps.clear()
+            oversized = any(word in str(exc) for word in ("too large", "Too much memory"))
+            problems.append(f"{'oversized metadata ignored' if oversized else 'metadata unreadable'} ({_short(exc)})")
+            if skip_oversized or not oversized:
+                break
+            exif.clear()
+            gps.clear()
         except Exception as exc:
             problems.append(f"metadata unreadable ({_short(exc)})")
             break

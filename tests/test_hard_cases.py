@@ -155,8 +155,7 @@ def test_png_with_oversized_metadata_is_processed_with_a_warning(tmp_path: Path,
     code, _, err = _run(["-q", "detect", str(path), "-o", str(tmp_path / "out"), "--no-images"], capsys)
     assert code == 0, err
     metadata = json.loads((tmp_path / "out/meta/lights.json").read_text())["metadata"]
-    if kind != "compressed zTXt":  # a zTXt comment is not XMP: nothing to warn about when it is dropped...
-        assert any("ignored" in w for w in metadata["warnings"]), metadata["warnings"]
+    assert any("ignored" in w for w in metadata["warnings"]), metadata["warnings"]
     assert metadata["heading_deg"] is None  # the oversized packet's GPano is not used
 
 
