@@ -169,7 +169,7 @@ class CubemapWork:
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Output file (one input), e.g. cube.exr; 'faces' writes <stem>_px … <stem>_nz. [default: <input stem>_cube.<format> in the current folder]")
 @click.option("--output-dir", type=click.Path(), help="Batch mode: PANORAMAS may be folders; each input gets OUTDIR/<stem>/cubemap.<format>, with -j, --summary, --skip-existing, --dask (docs/batch.md).")
 @click.option("--layout", type=click.Choice(["hcross", "vcross", "faces", "strip"]), default="hcross", show_default=True, help="hcross 4N x 3N, vcross 3N x 4N, strip 6N x N (+X -X +Y -Y +Z -Z), or six files.")
-@click.option("--face-size", type=click.IntRange(1, MAX_FACE_SIZE), help=f"Face edge N in texels, at most {MAX_FACE_SIZE}; the six faces' 6·N² texels count against --max-pixels. [default: panorama width / 4]")
+@click.option("--face-size", type=click.IntRange(1, MAX_FACE_SIZE), help=f"Face edge N in texels, at most {MAX_FACE_SIZE}; the six faces' 6·N² texels count against --max-pixels. [default: panorama width / 4, at most {MAX_FACE_SIZE}]")
 @click.option("--quality", type=click.Choice(["fast", "balanced", "best"]), default="balanced", show_default=True, help="Preset (docs/accuracy.md): fast = bilinear, half; balanced = area, half; best = area, float. --filter/--dtype override it.")
 @click.option("--filter", "filter_", type=click.Choice(["area", "bilinear", "nearest"]), help="area: average over each texel's footprint (no aliasing); bilinear/nearest: point samples. [default: from --quality, area]")
 @click.option("--dtype", type=click.Choice(["half", "float"]), help="EXR sample type. [default: from --quality, half]")
