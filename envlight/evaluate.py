@@ -28,7 +28,7 @@ import numpy as np
 from envlight.ambient import sh_basis, sh_irradiance
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_range
 from envlight.frame import FRAME, angular_distance_deg, direction_grid, row_solid_angles
-from envlight.limits import RIG_VALUE_CEILING
+from envlight.limits import MAX_LIGHTS, RIG_VALUE_CEILING
 
 #: Width the truth is area-downsampled to for brute-force integration (1.4°/px); the
 #: diffuse irradiance changes by < 1e-3 relative against full 1024-px integration.
@@ -412,7 +412,8 @@ def rig_arrays(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     Every number read (``lights[].direction``, ``lights[].irradiance``,
     ``lights[].angular_radius_deg`` if present, ``ambient.sh``) must be a finite JSON number
     within ±``RIG_VALUE_CEILING`` (1e30): finite but huge values (1e300) would overflow
-    the arithmetic of eval, preview and export, and no scene comes near 1e30.
+    the arithmetic of eval, preview and export, and no scene comes near 1e30. A rig has
+    at most ``MAX_LIGHTS`` (256) lights, as ``detect --max-lights`` allows.
     """
     if not isinstance(rig, dict):
         raise InputError("rig: not a JSON object")
@@ -429,6 +430,8 @@ def rig_arrays(rig: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         lights = rig.get("lights", [])
         if not isinstance(lights, (list, tuple)):
             raise InputError(f"rig: lights must be a list, got {_shown(lights)}")
+        if len(lights) > MAX_LIGHTS:
+            raise InputError(f"rig: {len(lights)} lights; a rig has at most {MAX_LIGHTS} (detect --max-lights)")
         dirs, irr = [], []
         for index, light in enumerate(lights):
             if not isinstance(light, dict):

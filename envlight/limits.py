@@ -24,12 +24,17 @@ MAX_ANALYSIS_WIDTH = 65536
 #: ray caster costs ≈ 3 s and 250 MB per million pixels of each half.
 MAX_PREVIEW_SIDE = 4096
 MAX_PREVIEW_PIXELS = 2048 * 1024
+#: Lights × pixels of one half that ``envlight preview`` shades (each light's shadow is
+#: traced over the floor: 256 lights at 640×360 took 4.7 s, 16 at 2048×1024 10 s, 256 at
+#: 2048×1024 over 100 s).
+MAX_PREVIEW_LIGHT_PIXELS = 64 * 1024 * 1024
 #: ``envlight eval --normals`` and ``--truth-width``: the diffuse comparison costs
 #: normals × truth pixels, the shadow matte grows faster than the truth's pixels (2048
 #: columns with 10000 normals: 16 s and 1.4 GB; 1024 columns: 1.4 GB at any count).
 MAX_EVAL_NORMALS = 5000
 MAX_TRUTH_WIDTH = 1024
-#: ``envlight detect --max-lights`` and ``--rounds``.
+#: ``envlight detect --max-lights`` and ``--rounds``; a lights.json read back (eval,
+#: preview, export) has at most ``MAX_LIGHTS`` lights too.
 MAX_LIGHTS = 256
 MAX_ROUNDS = 64
 #: ``envlight detect --alpha`` and ``--beta`` (eq 4.2, ``g = α f + β``): pixels reach

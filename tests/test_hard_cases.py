@@ -369,6 +369,22 @@ def test_rig_side_fields_of_the_wrong_type(tmp_path: Path, capsys, document: dic
     assert (code, fragment is None or fragment in err) == ((0, True) if fragment is None else (2, True)), err
 
 
+def test_rig_light_count_is_bounded(tmp_path: Path, capsys) -> None:
+    """A lights.json of 10000 lights took preview 46 s at 640x360: a rig has at most
+    MAX_LIGHTS lights, and preview's lights × pixels are bounded."""
+    light = {"direction": [0.0, 1.0, 0.0], "irradiance": [1.0, 1.0, 1.0]}
+    many = tmp_path / "many.json"
+    many.write_text(json.dumps({**_rig(1.0), "lights": [light] * (limits.MAX_LIGHTS + 1)}))
+    truth = tmp_path / "truth.exr"
+    io.write_exr(truth, np.ones((16, 32, 3), np.float32))
+    code, _, err = _run(["eval", str(many), "--truth", str(truth)], capsys)
+    assert code == 1 and f"{limits.MAX_LIGHTS + 1} lights; a rig has at most {limits.MAX_LIGHTS}" in err
+    full = tmp_path / "full.json"
+    full.write_text(json.dumps({**_rig(1.0), "lights": [light] * limits.MAX_LIGHTS}))
+    code, _, err = _run(["preview", str(truth), "--lights", str(full), "-o", str(tmp_path / "p.png"), "--width", "2048", "--height", "1024"], capsys)
+    assert code == 2 and "lights × pixels" in err and not (tmp_path / "p.png").exists()
+
+
 def test_json_nested_too_deeply_is_a_bad_input(tmp_path: Path, capsys) -> None:
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100000 + "]" * 100000)

@@ -7,7 +7,7 @@ from typing import Any
 import click
 
 from envlight.cli.options import info, input_options
-from envlight.limits import MAX_PREVIEW_PIXELS, MAX_PREVIEW_SIDE
+from envlight.limits import MAX_PREVIEW_LIGHT_PIXELS, MAX_PREVIEW_PIXELS, MAX_PREVIEW_SIDE
 
 
 @click.command()
@@ -44,6 +44,10 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
             raise click.BadParameter(f"{lights_json}: not a usable lights.json document ({exc})", param_hint="--lights") from None
     else:
         _, _, document = detect_panorama(loaded, DetectJob(rig=rig, images=False))
+    count = len(document.get("lights") or [])
+    if count * width * height > MAX_PREVIEW_LIGHT_PIXELS:
+        raise click.BadParameter(f"{count} lights at {width}x{height}: lights × pixels {count * width * height} is over "
+                                 f"{MAX_PREVIEW_LIGHT_PIXELS}; give a smaller --width/--height", param_hint="--width/--height")
     preview = render_preview(document, loaded.pixels, PreviewParams(width=width, height=height, fov_deg=fov))
     io.write_image(output, preview.image)
     info(ctx, f"{panorama}: {len(document.get('lights', []))} lights -> {output}")
