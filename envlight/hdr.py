@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from envlight.errors import ImageShapeError, ParameterError, check_choice, check_range
+from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
 
 CODES = 256
 #: Camera response curves (``response=``).
@@ -270,7 +271,10 @@ def calibrate_response(frames: Sequence[np.ndarray], times: np.ndarray, *, sampl
     if not (0 < int(math.sqrt(samples * w / h)) <= w):
         return srgb_response(), "calibration impossible on a frame this small; sRGB response used"
     calibrate = cv2.createCalibrateDebevec(samples, float(smoothness), False)  # (samples, lambda, random)
-    raw = calibrate.process([np.ascontiguousarray(f) for f in frames], np.asarray(times, dtype=np.float32))
+    try:
+        raw = calibrate.process([np.ascontiguousarray(f) for f in frames], np.asarray(times, dtype=np.float32))
+    except cv2.error:  # its own grid rule refuses some shapes the test above lets through (1 x 20000)
+        return srgb_response(), f"calibration impossible on {w}x{h} frames; sRGB response used"
     log_r = np.log(np.where(np.isfinite(raw) & (raw > 0), raw, np.nan).reshape(CODES, 3).astype(np.float64))
     srgb = srgb_response()
     for c in range(3):
@@ -289,26 +293,38 @@ def calibrate_response(frames: Sequence[np.ndarray], times: np.ndarray, *, sampl
 # --------------------------------------------------------------------------- inputs
 
 
+#: Physical range of an exposure time in seconds (:mod:`envlight.limits`): 100 ns to
+#: 10000 s. Outside it a time is a typo or garbage (``1e-320`` put every merged pixel
+#: near the float32 maximum), and the merge's radiance (code / time) could overflow.
+#: EV offsets are held to the same range: 2^EV s, EV in [log2(1e-7), log2(1e4)].
+EV_RANGE = (math.log2(MIN_EXPOSURE_TIME), math.log2(MAX_EXPOSURE_TIME))
+
+
 def exposure_times(times: Sequence[float], count: int) -> np.ndarray:
-    """Validate ``count`` exposure times in seconds: finite and > 0 (float64 array)."""
+    """Validate ``count`` exposure times in seconds: finite and within
+    [``MIN_EXPOSURE_TIME``, ``MAX_EXPOSURE_TIME``] = [1e-7, 1e4] (float64 array)."""
     values = [float(t) for t in times]
     if len(values) != count:
         raise ParameterError(f"exposure times: {len(values)} value(s) for {count} frame(s); give one per frame, in order")
     for i, t in enumerate(values):
-        if not math.isfinite(t) or t <= 0.0:
-            raise ParameterError(f"exposure time of frame {i + 1} is {t!r}; exposure times must be finite and > 0 seconds")
+        if not (math.isfinite(t) and MIN_EXPOSURE_TIME <= t <= MAX_EXPOSURE_TIME):
+            raise ParameterError(f"exposure time of frame {i + 1} is {t!r}; exposure times must be within "
+                                 f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds")
     return np.asarray(values, dtype=np.float64)
 
 
 def ev_times(evs: Sequence[float]) -> np.ndarray:
     """Exposure times from EV offsets: ``Δt = 2^EV`` (EV 0 = 1 s), float64.
 
-    Domain: finite EV in [-60, 60] (beyond that 2^EV leaves float32's useful range).
+    Domain: finite EV in :data:`EV_RANGE` (≈ [-23.25, 13.29]: 2^EV within the physical
+    exposure range of :func:`exposure_times`).
     """
     values = [float(e) for e in evs]
+    low, high = EV_RANGE
     for i, e in enumerate(values):
-        if not math.isfinite(e) or abs(e) > 60.0:
-            raise ParameterError(f"EV of frame {i + 1} is {e!r}; EV offsets must be finite and within [-60, 60]")
+        if not (math.isfinite(e) and low <= e <= high):
+            raise ParameterError(f"EV of frame {i + 1} is {e!r}; EV offsets must be within [{low:.3f}, {high:.3f}] "
+                                 f"(2^EV s within [{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] s)")
     return np.exp2(np.asarray(values, dtype=np.float64))
 
 
@@ -352,7 +368,12 @@ def align_frames(frames: Sequence[np.ndarray], times: np.ndarray, *, max_bits: i
 
     order = [int(i) for i in np.argsort(times, kind="stable")]
     grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    mtb = cv2.createAlignMTB(max_bits=max_bits, exclude_range=4, cut=True)
+    # OpenCV's pyramid needs 2^max_bits pixels on the shorter side: smaller frames failed
+    # an assertion, or crashed the process (1×1), so fewer levels are used for them.
+    side = min(grey[0].shape[:2])
+    if side < 2:
+        raise ImageShapeError(f"frames of {grey[0].shape[1]}x{grey[0].shape[0]} are too small to align (2 pixels a side at least)")
+    mtb = cv2.createAlignMTB(max_bits=min(max_bits, side.bit_length() - 1), exclude_range=4, cut=True)
     shifts: dict[int, tuple[int, int]] = {}
     middle = len(order) // 2
     shifts[order[middle]] = (0, 0)
@@ -536,7 +557,10 @@ def merge_bracket(frames: Sequence[np.ndarray], times: Sequence[float], params: 
     notes: list[str] = []
     shifts = [(0, 0)] * len(checked)
     if params.align and len(checked) > 1:
-        checked, shifts = align_frames(checked, t, max_bits=params.align_bits)
+        if min(checked[0].shape[:2]) < 2:
+            notes.append(f"frames of {checked[0].shape[1]}x{checked[0].shape[0]} are too small to align; not aligned")
+        else:
+            checked, shifts = align_frames(checked, t, max_bits=params.align_bits)
     if params.response == "calibrate":
         response, note = calibrate_response(checked, t, samples=params.samples, smoothness=params.smoothness)
         kind = "calibrate" if note is None else "srgb"

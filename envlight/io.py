@@ -37,6 +37,9 @@ REDUCE_FACTORS = (1, 2, 4, 8)
 #: no scene radiance comes near it, and sums over a 16K-wide row of such values (SH
 #: projection, eq 4.2 on the 0–255 scale) would overflow float32 to inf.
 FLOAT_CEILING = 1e30
+#: Finite HDR samples of smaller magnitude (subnormal floats, 1e-45) are read as 0: an
+#: image of them made eq 4.3's scale 2 / (min + max) overflow float32 (issue 18).
+FLOAT_FLOOR = 1e-30
 
 
 @dataclass(frozen=True)
@@ -226,12 +229,16 @@ def _pillow_header_size(path: Path) -> tuple[int, int]:
         try:
             with Image.open(path) as im:
                 return int(im.size[0]), int(im.size[1])
-        except UnidentifiedImageError:
-            # A float32 RGB TIFF, which Pillow cannot open, or a PNG whose IHDR CRC is wrong:
-            # the size is still in the header, so --max-pixels can refuse a bomb by name.
+        except (UnidentifiedImageError, ValueError) as exc:
+            # A float32 RGB TIFF, which Pillow cannot open, a PNG whose IHDR CRC is wrong, or
+            # one whose metadata Pillow refuses (a text chunk decompressing past its
+            # MAX_TEXT_CHUNK, a ValueError): the size is still in the header, so --max-pixels
+            # can refuse a bomb by name and the decoder judges the pixels.
             size = _tiff_header_size(path) or _png_header_size(path) or _jpeg_header_size(path)
             if size is not None:
                 return size
+            if not isinstance(exc, UnidentifiedImageError):
+                raise
             kind = path.suffix[1:].upper()
             raise InputError(f"{path}: not a {kind} image (unrecognised content: corrupt, truncated or mislabelled)") from None
 
@@ -666,6 +673,11 @@ def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndar
     if image is None:
         detail = f" ({complaints[-1][:120]})" if complaints else ""
         raise InputError(f"{path}: cannot decode as {path.suffix[1:].upper()} (corrupt, truncated or mislabelled file){detail}")
+    if image.dtype in (np.float64, np.float16):  # a float64/half TIFF: HDR like float32 (overflow to inf, zeroed later)
+        with np.errstate(over="ignore"):
+            image = image.astype(np.float32)
+    if image.dtype not in (np.uint8, np.uint16, np.float32):  # before OpenCV's colour conversion, which refuses them
+        raise ImageShapeError(f"{path}: unsupported sample type {image.dtype} (expected 8/16-bit or float)")
     if image.ndim == 2:
         image = image[:, :, None]
     channels = image.shape[2]
@@ -677,8 +689,6 @@ def _read_with_cv2(path: Path, *, reduce: int = 1, bgr: bool = False) -> np.ndar
         image = image[:, :, :3] if bgr else cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2RGB)
     else:
         raise ImageShapeError(f"{path}: {channels} channels; expected 1 (grey), 3 (RGB) or 4 (RGBA)")
-    if image.dtype not in (np.uint8, np.uint16, np.float32):
-        raise ImageShapeError(f"{path}: unsupported sample type {image.dtype} (expected 8/16-bit or float)")
     return image
 
 
@@ -762,13 +772,16 @@ def _hdr_panorama(pixels: np.ndarray, path: str, nonfinite: int, negative: int) 
 
 def _sanitise_hdr(pixels: np.ndarray) -> tuple[int, int]:
     """Set the non-finite pixels (any channel NaN, ±inf or beyond :data:`FLOAT_CEILING`) of an
-    ``(H, W, 3) float32`` array to 0, then its negative samples, in place and in strips of
+    ``(H, W, 3) float32`` array to 0, and its samples of magnitude below :data:`FLOAT_FLOOR`,
+    then its negative samples, in place and in strips of
     rows (no full-size temporaries); returns the counts of non-finite and of negative pixels."""
     nonfinite = negative = 0
     for start in range(0, pixels.shape[0], STRIP_ROWS):
         block = pixels[start : start + STRIP_ROWS]
         with np.errstate(invalid="ignore"):  # NaN compares False: counted as non-finite
-            finite = (np.abs(block) <= np.float32(FLOAT_CEILING)).all(axis=2)
+            magnitude = np.abs(block)
+            finite = (magnitude <= np.float32(FLOAT_CEILING)).all(axis=2)
+            np.copyto(block, np.float32(0.0), where=magnitude < np.float32(FLOAT_FLOOR))  # subnormals: 0
         bad = block.shape[0] * block.shape[1] - int(np.count_nonzero(finite))
         if bad:
             block[~finite] = 0.0
@@ -1008,6 +1021,8 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         return json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not valid JSON ({_short(exc)})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid JSON (nested too deeply)") from None
 
 
 def _check_exists(path: Path) -> None:
@@ -1159,15 +1174,18 @@ class RawPhotoMetadata:
 
 
 def _plain(value: Any) -> Any:
-    """EXIF values (IFDRational, tuples of them) as plain floats/tuples/str/bytes."""
+    """EXIF values (IFDRational, tuples of them) as plain floats/tuples/str/bytes; a
+    rational with a zero denominator (Pillow's nan or inf) becomes None, so no non-finite
+    number leaves the reader."""
     if isinstance(value, tuple):
         return tuple(_plain(v) for v in value)
     if isinstance(value, (str, bytes, int)):
         return value
     try:
-        return float(value)  # IFDRational; a 0/0 rational becomes nan
-    except (TypeError, ValueError, ZeroDivisionError):
+        number = float(value)  # IFDRational
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError):
         return str(value)
+    return number if math.isfinite(number) else None
 
 
 def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
@@ -1193,27 +1211,31 @@ def read_photo_metadata(path: str | os.PathLike[str]) -> RawPhotoMetadata:
 
 
 def _ldr_photo_metadata(path: Path) -> RawPhotoMetadata:
-    """XMP (Pillow, else a scan of a JPEG's first 256 KiB) and EXIF/GPS of a photo."""
+    """XMP (Pillow, else a scan of a JPEG's first 256 KiB) and EXIF/GPS of a photo.
+
+    Pillow refuses a PNG whose text chunk decompresses past ``PngImagePlugin.MAX_TEXT_CHUNK``
+    (1 MiB, so a zip bomb stops there) or whose text chunks pass ``MAX_TEXT_MEMORY`` (a
+    ValueError): that metadata is ignored with a problem line, and the file is read again
+    with Pillow skipping such chunks, so the rest (EXIF, GPS) still counts.
+    """
     problems: list[str] = []
     xmp: bytes | None = None
     exif: dict[str, Any] = {}
     gps: dict[str, Any] = {}
-    try:
-        with _pillow_unguarded() as Image, Image.open(path) as im:
-            packet = im.info.get("xmp")
-            if isinstance(packet, str):
-                packet = packet.encode("utf-8")
-            xmp = packet or None
-            try:
-                tags = im.getexif()
-                for ifd, names, target in ((tags.get_ifd(0x8769), EXIF_TAGS, exif), (tags, EXIF_TAGS, exif), (tags.get_ifd(0x8825), GPS_TAGS, gps)):
-                    for number, name in names.items():
-                        if number in ifd and name not in target:
-                            target[name] = _plain(ifd[number])
-            except Exception as exc:  # Pillow raises many types on corrupt EXIF
-                problems.append(f"EXIF unreadable ({_short(exc)})")
-    except Exception as exc:
-        problems.append(f"metadata unreadable ({_short(exc)})")
+    for skip_oversized in (False, True):
+        try:
+            xmp = _pillow_photo_metadata(path, exif, gps, problems, skip_oversized=skip_oversized)
+            break
+        except ValueError as exc:
+            oversized = any(word in str(exc) for word in ("too large", "Too much memory"))
+            problems.append(f"{'oversized metadata ignored' if oversized else 'metadata unreadable'} ({_short(exc)})")
+            if skip_oversized or not oversized:
+                break
+            exif.clear()
+            gps.clear()
+        except Exception as exc:
+            problems.append(f"metadata unreadable ({_short(exc)})")
+            break
     if xmp is None and path.suffix.lower() in (".jpg", ".jpeg"):
         with open(path, "rb") as fh:
             head = fh.read(256 * 1024)
@@ -1222,6 +1244,33 @@ def _ldr_photo_metadata(path: Path) -> RawPhotoMetadata:
             end = head.find(b"</x:xmpmeta>", start)
             xmp = head[start : end + len(b"</x:xmpmeta>")] if end >= 0 else head[start:]
     return RawPhotoMetadata(xmp, exif, gps, tuple(problems))
+
+
+def _pillow_photo_metadata(path: Path, exif: dict[str, Any], gps: dict[str, Any], problems: list[str], *, skip_oversized: bool) -> bytes | None:
+    """The XMP packet Pillow finds, filling ``exif``/``gps``; ``skip_oversized``: Pillow's
+    ``LOAD_TRUNCATED_IMAGES`` on meanwhile (under :data:`_PIL_LOCK`), which makes it skip a
+    PNG text chunk over its limit instead of raising (nothing is decoded here)."""
+    from PIL import ImageFile
+
+    with _pillow_unguarded() as Image:
+        before = ImageFile.LOAD_TRUNCATED_IMAGES
+        ImageFile.LOAD_TRUNCATED_IMAGES = skip_oversized or before
+        try:
+            with Image.open(path) as im:
+                packet = im.info.get("xmp")
+                if isinstance(packet, str):
+                    packet = packet.encode("utf-8")
+                try:
+                    tags = im.getexif()
+                    for ifd, names, target in ((tags.get_ifd(0x8769), EXIF_TAGS, exif), (tags, EXIF_TAGS, exif), (tags.get_ifd(0x8825), GPS_TAGS, gps)):
+                        for number, name in names.items():
+                            if number in ifd and name not in target:
+                                target[name] = _plain(ifd[number])
+                except Exception as exc:  # Pillow raises many types on corrupt EXIF
+                    problems.append(f"EXIF unreadable ({_short(exc)})")
+                return packet or None
+        finally:
+            ImageFile.LOAD_TRUNCATED_IMAGES = before
 
 
 #: EXR header attributes that carry a photo's metadata through ``envlight hdr`` into the
@@ -1243,9 +1292,11 @@ def _json_tags(tags: dict[str, Any]) -> str:
 def _tags_from_json(text: str) -> dict[str, Any]:
     def restore(value: Any) -> Any:
         if isinstance(value, dict) and set(value) == {"bytes"}:
-            return bytes.fromhex(str(value["bytes"]))
+            return bytes.fromhex(str(value["bytes"]))  # ValueError if not hex: the attribute is unreadable
         if isinstance(value, list):
             return tuple(restore(v) for v in value)
+        if isinstance(value, float) and not math.isfinite(value):  # JSON NaN / Infinity
+            return None
         return value
 
     tags = json.loads(text)
@@ -1283,7 +1334,7 @@ def _exr_photo_metadata(path: Path) -> RawPhotoMetadata:
             continue
         try:
             parts[part] = _tags_from_json(str(text))
-        except ValueError as exc:  # json.JSONDecodeError is a ValueError
+        except (ValueError, RecursionError) as exc:  # json.JSONDecodeError is a ValueError; RecursionError: nested too deeply
             problems.append(f"EXR attribute {METADATA_ATTRIBUTES[part]} unreadable ({_short(exc)})")
     return RawPhotoMetadata(packet, parts["exif"], parts["gps"], tuple(problems))
 

@@ -198,12 +198,12 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, Any]:
     """Read a panorama and its photo-sphere metadata (a GPano-cropped partial panorama
     is accepted whatever its aspect ratio)."""
-    from envlight.metadata import PhotoMetadata, parse_metadata
+    from envlight.metadata import PhotoMetadata, bound_canvas, parse_metadata
 
     metadata = PhotoMetadata()
     if job.read_metadata:
         raw = io.read_photo_metadata(path)
-        metadata = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
+        metadata = bound_canvas(parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems), job.max_pixels)
     if metadata.crop is not None and not job.allow_aspect:
         job = dataclasses.replace(job, allow_aspect=True)
     prepare_detection()  # meanwhile: the decode below releases the GIL
@@ -221,7 +221,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scori
     import numpy as np
 
     from envlight.detect import analysis_image, at_clip_level, detect, recover_for_detect
-    from envlight.metadata import PhotoMetadata, place_in_canvas
+    from envlight.metadata import PhotoMetadata, place_in_canvas, wrap_degrees
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
 
@@ -238,7 +238,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scori
             at_clip = at_clip_level(planes, clip_level)
         if at_clip is not None:
             planes = np.concatenate([planes, at_clip[:, :, None]], axis=2)
-        canvas, valid = place_in_canvas(planes, metadata.crop, max_width=job.analysis_width)
+        canvas, valid = place_in_canvas(planes, metadata.crop, max_width=canvas_width(metadata.crop, planes.shape[:2], job.analysis_width))
         image = np.ascontiguousarray(canvas[:, :, :3])
         clipped = np.ascontiguousarray(canvas[:, :, 3]) if at_clip is not None else None
         full = np.broadcast_to(np.zeros((1, 1, 3), np.float32), (metadata.crop.full_height, metadata.crop.full_width, 3))
@@ -257,7 +257,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scori
         clipped = None if clipped is None else np.roll(clipped, -shift, axis=1)
         valid = None if valid is None else np.roll(valid, -shift, axis=1)
         if metadata.heading_deg is not None:
-            metadata = dataclasses.replace(metadata, heading_deg=(metadata.heading_deg + applied) % 360.0)
+            metadata = dataclasses.replace(metadata, heading_deg=wrap_degrees(metadata.heading_deg + applied))
         extra["yaw_deg"] = applied
     recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover)
     if scoring is None:
@@ -275,6 +275,24 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scori
     if result.radiance is not None:  # the adaptive step decides on the estimated radiance
         image = result.radiance
     return image, dataclasses.replace(result, lights=sun.lights), document, scoring
+
+
+#: A partial panorama's canvas is analysed at no more than this many times the stored
+#: image's pixels (or :data:`DEFAULT_ANALYSIS_WIDTH` × half of it, if that is more): the
+#: unknown area carries no information, and a 100 KB JPEG whose GPano claims a 16000×8000
+#: canvas around a 512×256 crop took 10 GB and 31 s with ``--quality best`` (no cap).
+CANVAS_FACTOR = 16
+
+
+def canvas_width(crop: Any, image_shape: tuple[int, int], analysis_width: int | None) -> int | None:
+    """The canvas width :func:`envlight.metadata.place_in_canvas` may use for ``crop``:
+    ``analysis_width``, capped so the canvas has at most ``CANVAS_FACTOR ×`` the stored
+    image's pixels (``image_shape`` (H, W)) or ``DEFAULT_ANALYSIS_WIDTH² / 2``, whichever is more."""
+    import math
+
+    budget = max(CANVAS_FACTOR * image_shape[0] * image_shape[1], DEFAULT_ANALYSIS_WIDTH * DEFAULT_ANALYSIS_WIDTH // 2)
+    cap = crop.full_width if crop.full_width * crop.full_height <= budget else max(2, int(math.sqrt(2 * budget)))
+    return cap if analysis_width is None else min(analysis_width, cap)
 
 
 def saturation_level(panorama: io.Panorama) -> float | None:

@@ -1,0 +1,58 @@
+"""Upper bounds of every size and count a user can ask for (docs/robustness.md#limits).
+
+Constants only (no imports), so the command line can use them at start-up. A value past
+its bound is a parameter error (exit 2) before any input is read. The memory each costs
+at its bound is measured in docs/robustness.md; ``--max-pixels`` bounds what an *input*
+can make envlight allocate (the decoded image, a GPano canvas, a cube map of its size).
+"""
+
+from __future__ import annotations
+
+#: Largest ``--max-pixels`` (65536 × 65536): the limit itself needs a limit.
+MAX_MAX_PIXELS = 1 << 32
+#: ``envlight cubemap --face-size`` N (the default, width/4, is capped at it: an 8K
+#: panorama's); the six faces' 6·N² texels must also be within ``--max-pixels``. A half
+#: hcross at 2048 took 3 s and 0.87 GB, at 3072 8 s and 1.76 GB, at 4096 12 s and 3.1 GB.
+MAX_FACE_SIZE = 2048
+#: ``envlight equirect --width`` W (height W/2; the default, 4 × the face size, is capped
+#: at it); W·W/2 must also be within ``--max-pixels``. At 16384 the mapping took 21 s and
+#: the EXR's compression 23–35 s more, at 8192 a quarter of that.
+MAX_EQUIRECT_WIDTH = 8192
+#: ``envlight detect --analysis-width`` (wider than the input means the input's own width).
+MAX_ANALYSIS_WIDTH = 65536
+#: ``envlight preview --width`` (of each half) and ``--height``, and their product: the
+#: ray caster costs ≈ 3 s and 250 MB per million pixels of each half.
+MAX_PREVIEW_SIDE = 4096
+MAX_PREVIEW_PIXELS = 2048 * 1024
+#: Lights × pixels of one half that ``envlight preview`` shades (each light's shadow is
+#: traced over the floor: 256 lights at 640×360 took 4.7 s, 16 at 2048×1024 10 s, 256 at
+#: 2048×1024 over 100 s).
+MAX_PREVIEW_LIGHT_PIXELS = 64 * 1024 * 1024
+#: ``envlight eval --normals`` and ``--truth-width``: the diffuse comparison costs
+#: normals × truth pixels, the shadow matte grows faster than the truth's pixels (2048
+#: columns with 10000 normals: 16 s and 1.4 GB; 1024 columns: 1.4 GB at any count).
+MAX_EVAL_NORMALS = 5000
+MAX_TRUTH_WIDTH = 1024
+#: ``envlight detect --max-lights`` and ``--rounds``; a lights.json read back (eval,
+#: preview, export) has at most ``MAX_LIGHTS`` lights too.
+MAX_LIGHTS = 256
+MAX_ROUNDS = 64
+#: ``envlight detect --alpha`` and ``--beta`` (eq 4.2, ``g = α f + β``): pixels reach
+#: 1e30 (``io.FLOAT_CEILING``) × 255 on the levels scale, so a larger gain overflowed
+#: float32 (numpy RuntimeWarnings on stderr); the thesis uses α = 7.2857, β = −1602.86.
+MAX_CONTRAST_GAIN = 1e4
+MAX_CONTRAST_OFFSET = 1e9
+#: ``-j/--jobs`` worker processes (each holds one image at a time).
+MAX_JOBS = 64
+#: Frames of one ``envlight hdr`` bracket (all are held in memory as 8-bit codes).
+MAX_BRACKET_FRAMES = 16
+#: Physical range of an exposure time in seconds (``--exposure-times``, ``--ev`` as
+#: 2^EV s, EXIF ExposureTime): 100 ns to about 2.8 hours.
+MIN_EXPOSURE_TIME = 1e-7
+MAX_EXPOSURE_TIME = 1e4
+#: ``envlight export --scale``.
+MAX_EXPORT_SCALE = 1e12
+#: Largest magnitude of a number in a lights.json read back (irradiance, SH, direction):
+#: as ``io.FLOAT_CEILING`` for pixels. Sums of squares of such values stay finite in
+#: float64, and times ``MAX_EXPORT_SCALE`` they stay finite.
+RIG_VALUE_CEILING = 1e30
