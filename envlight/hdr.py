@@ -545,6 +545,28 @@ METHODS: dict[str, Callable[[list[np.ndarray], np.ndarray, np.ndarray, MergePara
 }
 
 
+#: Rows merged at a time by :func:`merge_bracket`: the merge is per pixel, so strips give the
+#: very values of one call while the methods' float temporaries (OpenCV's are K float32
+#: copies of the frames) stay a strip's size — an 8K pseudo-HDR peaked at 3.1 GB in one call.
+MERGE_ROWS = 256
+
+
+def _merge_in_strips(frames: list[np.ndarray], times: np.ndarray, response: np.ndarray,
+                     params: MergeParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """:data:`METHODS` ``[params.method]`` on strips of :data:`MERGE_ROWS` rows, assembled."""
+    h, w = frames[0].shape[:2]
+    radiance = np.empty((h, w, 3), dtype=np.float32)
+    clipped = np.empty((h, w), dtype=bool)
+    underexposed = np.empty((h, w), dtype=bool)
+    replaced = 0
+    for start in range(0, h, MERGE_ROWS):
+        rows = slice(start, min(start + MERGE_ROWS, h))
+        r, c, u, n = METHODS[params.method]([f[rows] for f in frames], times, response, params)
+        radiance[rows], clipped[rows], underexposed[rows] = r, c, u
+        replaced += n
+    return radiance, clipped, underexposed, replaced
+
+
 def merge_bracket(frames: Sequence[np.ndarray], times: Sequence[float], params: MergeParams = MergeParams()) -> HDRResult:
     """Merge an exposure bracket into relative radiance (Debevec & Malik 1997).
 
@@ -568,7 +590,7 @@ def merge_bracket(frames: Sequence[np.ndarray], times: Sequence[float], params: 
             notes.append(note)
     else:
         response, kind = srgb_response(), "srgb"
-    radiance, clipped, underexposed, replaced = METHODS[params.method](checked, t, response, params)
+    radiance, clipped, underexposed, replaced = _merge_in_strips(checked, t, response, params)
     radiance = _sanitise(radiance)
     clipped_value = tuple(float(v) for v in np.minimum(response[CODES - 1] / float(t.min()), FLOAT32_MAX))
     return HDRResult(

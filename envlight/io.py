@@ -357,17 +357,7 @@ def read_panorama(
         raise ParameterError(f"{path}: reduce={reduce!r} is not one of {', '.join(map(str, REDUCE_FACTORS))}")
     if reduce > 1 and path.suffix.lower() not in (".jpg", ".jpeg"):
         raise ParameterError(f"{path}: reduce={reduce} applies to JPEG input only (got {path.suffix!r})")
-    width, height = read_image_size(path)
-    if width * height > max_pixels:
-        raise ImageShapeError(
-            f"{path}: {width}x{height} has {width * height} pixels, over --max-pixels={max_pixels}"
-        )
-    if width < 1 or height < 1:
-        raise ImageShapeError(f"{path}: image has no pixels ({width}x{height})")
-    if not allow_aspect and width != 2 * height:
-        raise ImageShapeError(
-            f"{path}: {width}x{height} is not a 2:1 equirectangular panorama (use --allow-aspect to accept it)"
-        )
+    width, height = _checked_size(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
     # an image that will be downsampled keeps OpenCV's BGR order until it is small
     exr = path.suffix.lower() == ".exr"
     bgr = not exr and max_width is not None and -(-width // reduce) > max_width
@@ -847,23 +837,44 @@ def with_merge_saturation(panorama: Panorama, header: dict[str, Any], *, half: b
     return dataclasses.replace(panorama, clipped=at, clipped_value=max(values))
 
 
+def _checked_size(path: Path, *, allow_aspect: bool, max_pixels: int) -> tuple[int, int]:
+    """The image's ``(width, height)`` from its header, refused (ImageShapeError) over
+    ``max_pixels``, empty, or not 2:1 unless ``allow_aspect`` — before anything is decoded."""
+    width, height = read_image_size(path)
+    if width * height > max_pixels:
+        raise ImageShapeError(
+            f"{path}: {width}x{height} has {width * height} pixels, over --max-pixels={max_pixels}"
+        )
+    if width < 1 or height < 1:
+        raise ImageShapeError(f"{path}: image has no pixels ({width}x{height})")
+    if not allow_aspect and width != 2 * height:
+        raise ImageShapeError(
+            f"{path}: {width}x{height} is not a 2:1 equirectangular panorama (use --allow-aspect to accept it)"
+        )
+    return width, height
+
+
 def read_ldr_frame(
     path: str | os.PathLike[str], *, allow_aspect: bool = False, max_pixels: int = DEFAULT_MAX_PIXELS
 ) -> np.ndarray:
     """Read one 8-bit LDR frame (JPEG/PNG/TIFF) as its raw codes: ``(H, W, 3) uint8`` RGB.
 
-    For exposure-bracket merging (:mod:`envlight.hdr`), which needs the camera's code
-    values, not linear light. Same checks as :func:`read_panorama` (2:1 unless
-    ``allow_aspect``, ``max_pixels``); 16-bit and HDR files are refused (ImageShapeError).
+    For exposure-bracket merging and the pseudo-HDR (:mod:`envlight.hdr`), which need the
+    camera's code values, not linear light: decoded straight to codes (no float copy of the
+    image). Same checks as :func:`read_panorama` (2:1 unless ``allow_aspect``,
+    ``max_pixels``); 16-bit and HDR files are refused (ImageShapeError).
     """
     path = Path(path)
     if path.suffix.lower() in HDR_SUFFIXES:
         raise ImageShapeError(f"{path}: is an HDR file; bracket frames must be 8-bit LDR images (JPEG/PNG/TIFF)")
-    panorama = read_panorama(path, linearise=False, allow_aspect=allow_aspect, max_pixels=max_pixels)
-    if panorama.bit_depth != 8:
-        raise ImageShapeError(f"{path}: is {panorama.bit_depth}-bit; bracket frames must be 8-bit (JPEG/PNG/TIFF)")
-    # read_panorama(linearise=False) gives code / 255 in float32: exact to invert.
-    return np.rint(panorama.pixels * np.float32(255.0)).astype(np.uint8)
+    width, height = _checked_size(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
+    raw = _read_with_cv2(path)
+    if raw.shape[:2] != (height, width):
+        raise InputError(f"{path}: decoded size {raw.shape[1]}x{raw.shape[0]} differs from header {width}x{height}")
+    if raw.dtype != np.uint8:
+        bits = 16 if raw.dtype == np.uint16 else 32
+        raise ImageShapeError(f"{path}: is {bits}-bit; bracket frames must be 8-bit (JPEG/PNG/TIFF)")
+    return np.ascontiguousarray(raw)
 
 
 #: EXIF tag numbers of ExposureTime (seconds, a rational) and of the Exif sub-IFD.

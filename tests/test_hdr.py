@@ -638,3 +638,22 @@ def test_an_oversized_xmp_packet_is_ignored_in_photos_and_exrs(tmp_path, monkeyp
     for path in (photo, exr):
         raw = io.read_photo_metadata(path)
         assert raw.xmp is None and f"XMP packet of {len(packet)} bytes ignored" in raw.problems[-1], path
+
+
+def test_merge_in_strips_gives_the_values_of_one_call(monkeypatch) -> None:
+    """The merge runs in strips of rows (bounded memory at 8K): the same radiance and masks
+    as one call on the whole frames, for both methods."""
+    from envlight import hdr
+
+    rng = np.random.default_rng(3)
+    scene = (rng.random((37, 64, 3)) ** 3 * 40).astype(np.float32)
+    frames, times = hdr.simulate_bracket(scene, [-2.0, 0.0, 2.0])
+    for method in hdr.METHODS:
+        params = hdr.MergeParams(method=method, response="srgb")
+        whole = hdr.METHODS[method](list(frames), times, hdr.srgb_response(), params)
+        monkeypatch.setattr(hdr, "MERGE_ROWS", 5)  # 8 strips, the last one short
+        strips = hdr._merge_in_strips(list(frames), times, hdr.srgb_response(), params)
+        monkeypatch.undo()
+        for a, b in zip(whole[:3], strips[:3], strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert whole[3] == strips[3]

@@ -123,7 +123,7 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
     merge finds the sun and compass directions as on the photos (docs/sun.md).
     """
     from envlight import io
-    from envlight.errors import InputError, OutputError, ParameterError
+    from envlight.errors import ImageShapeError, InputError, OutputError, ParameterError
     from envlight.hdr import MergeParams, PseudoHDRParams, merge_bracket, panorama_codes, pseudo_hdr
 
     if mode == "auto":
@@ -147,8 +147,11 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
                 raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
             params: Any = PseudoHDRParams(exposures=exposures, stops=stops, response=response or "calibrate",
                                           method=method or "opencv", saturation=saturation)
-            panorama = io.read_panorama(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels)
-            result = pseudo_hdr(panorama_codes(panorama), params)
+            try:  # the codes straight from the decoder (no float copy of the image)
+                codes = io.read_ldr_frame(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels)
+            except ImageShapeError:  # a 16-bit image is rounded to 8 bits (the thesis works on 8-bit images)
+                codes = panorama_codes(io.read_panorama(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels))
+            result = pseudo_hdr(codes, params)
             source = "pseudo-HDR schedule"
         else:
             params = MergeParams(response=response or "srgb", method=method or "debevec", saturation=saturation, align=align)
