@@ -652,10 +652,10 @@ def light_properties(
 
 
 def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: float | None, clipped: np.ndarray | None,
-                       recover: RecoverParams | None = None) -> RecoverResult | None:
+                       recover: RecoverParams | None = None, valid: np.ndarray | None = None) -> RecoverResult | None:
     """The clipped-light estimate :func:`detect` applies (:func:`envlight.recover.recover_clipped`,
     in the image's units), or None where it does not apply: HDR input, ``params.thesis``,
-    ``params.recover`` other than "prior"."""
+    ``params.recover`` other than "prior". ``valid``: known pixels of a partial panorama."""
     if clip_level is None or params.recover != "prior" or params.thesis:
         return None
     from dataclasses import replace as replace_field
@@ -665,7 +665,7 @@ def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: f
     if clipped is None:
         clipped = at_clip_level(image, clip_level)
     level = np.float32(clip_level)
-    result = recover_clipped(image / level if level != 1.0 else image, clipped, recover or RecoverParams())
+    result = recover_clipped(image / level if level != 1.0 else image, clipped, recover or RecoverParams(), valid=valid)
     return result if level == 1.0 or result.image is image else replace_field(result, image=result.image * level)
 
 
@@ -705,7 +705,7 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     if clipped is None and clip_level is not None:
         clipped = at_clip_level(image, clip_level)
     if recovered is None:
-        recovered = recover_for_detect(image, params, clip_level=clip_level, clipped=clipped, recover=recover)
+        recovered = recover_for_detect(image, params, clip_level=clip_level, clipped=clipped, recover=recover, valid=valid)
     if recovered is not None:
         measured_luma = luminance(image)
         image = recovered.image

@@ -259,7 +259,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scori
         if metadata.heading_deg is not None:
             metadata = dataclasses.replace(metadata, heading_deg=wrap_degrees(metadata.heading_deg + applied))
         extra["yaw_deg"] = applied
-    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover)
+    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover, valid=valid)
     if scoring is None:
         scoring = score(image if recovered is None else recovered.image)
     result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid, recovered=recovered)

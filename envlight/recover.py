@@ -31,8 +31,8 @@ FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log
 
 #: Pixels at least this clipped belong to a blob.
 BLOB_CLIPPED = 0.5
-#: Ring widths: ring 1 reaches ``max(RING_MIN_DEG, RING_RADIUS × r)`` beyond the blob
-#: (``r`` its equal-area angular radius), ring 2 from there to 3× that.
+#: Ring widths: ring 1 reaches ``max(RING_MIN_DEG, RING_RADIUS × r, 1.5 pixels)`` beyond the
+#: blob (``r`` its equal-area angular radius), ring 2 from there to 3× that.
 RING_MIN_DEG = 1.0
 RING_RADIUS = 0.5
 #: Luminance floor of the log cues (clip level 1).
@@ -92,17 +92,20 @@ def small_circle_centre(points: np.ndarray, weights: np.ndarray, *, min_points: 
     return normal / norm
 
 
-def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32, min_share: float = MIN_MEASURED_SHARE) -> list[Blob]:
+def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32, min_share: float = MIN_MEASURED_SHARE,
+                  valid: np.ndarray | None = None) -> list[Blob]:
     """The ``max_blobs`` clipped blobs of largest measured energy holding at least
     ``min_share`` of the image's measured energy, with their cues.
 
     Blobs: 8-connected areas (joined across the seam and the poles) of pixels with
     ``clipped ≥ BLOB_CLIPPED``. Ring luminances are the solid-angle means of the unclipped
     pixels at an angular distance from the blob in ``(0, d1]`` and ``(d1, 3 d1]``,
-    ``d1 = max(1°, r/2)``; the distance is the pixel distance on the equirect grid times
+    ``d1 = max(1°, r/2, 1.5 pixels)``; the distance is the pixel distance on the equirect grid times
     ``π / H`` (exact vertically, an overestimate of ``1 / cos(el)`` horizontally), measured
-    in a window around the blob (across the seam where it wraps). Domain: finite ``image``
-    ≥ 0, ``clipped`` in [0, 1]; an image without clipped pixels has no blobs.
+    in a window around the blob (across the seam where it wraps). ``valid``: optional
+    ``(H, W)`` bool map of known pixels (a partial photo sphere in its canvas): the rings and
+    the scene's level and clipped share count only those. Domain: finite ``image`` ≥ 0,
+    ``clipped`` in [0, 1]; an image without clipped pixels has no blobs.
     """
     from envlight.detect import LUMA_REC709, label_regions, luminance
 
@@ -120,18 +123,25 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     flux = np.stack([np.bincount(ids, weights=rgb[:, c] * omega, minlength=count) for c in range(3)], axis=1)
     energy = flux @ LUMA_REC709
     luma = luminance(image)
-    total = float(np.sum(luma.sum(axis=1, dtype=np.float64) * omega_rows))
-    clipped_share = float(np.sum(clipped.sum(axis=1, dtype=np.float64) * omega_rows)) / (4.0 * np.pi)
+    if valid is None:
+        known_sr = 4.0 * np.pi
+        total = float(np.sum(luma.sum(axis=1, dtype=np.float64) * omega_rows))
+        clipped_share = float(np.sum(clipped.sum(axis=1, dtype=np.float64) * omega_rows)) / known_sr
+    else:
+        known_sr = max(float(np.sum(valid.sum(axis=1, dtype=np.float64) * omega_rows)), 1e-300)
+        total = float(np.sum(np.where(valid, luma, 0.0).sum(axis=1, dtype=np.float64) * omega_rows))
+        clipped_share = float(np.sum(np.where(valid, clipped, 0.0).sum(axis=1, dtype=np.float64) * omega_rows)) / known_sr
     order = [int(i) for i in np.argsort(-energy)[:max_blobs] if energy[i] >= min_share * total]
     if not order:
         return []
     by_blob = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
-    scene = {"log_scene_mean": math.log(max(total / (4.0 * np.pi), LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8))}
+    scene = {"log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8))}
     blobs = []
     for index in order:
         rows, cols = np.divmod(pixels[by_blob[bounds[index]:bounds[index + 1]]], w)
-        blobs.append(_blob(image, luma, clipped, labels, index + 1, rows, cols, float(area[index]), flux[index],
+        blobs.append(_blob(image, luma, clipped if valid is None else np.where(valid, clipped, 1.0), labels, index + 1, rows, cols,
+                           float(area[index]), flux[index],
                            scene | {"log_energy_share": math.log(max(float(energy[index]) / max(total, 1e-300), 1e-12))}))
     return blobs
 
@@ -148,7 +158,7 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
     pixel_angle = math.pi / h
     omega_rows = row_solid_angles(h, w)
     radius = math.degrees(math.acos(min(max(1.0 - area / (2.0 * math.pi), -1.0), 1.0)))
-    d1 = max(RING_MIN_DEG, RING_RADIUS * radius)
+    d1 = max(RING_MIN_DEG, RING_RADIUS * radius, 1.5 * math.degrees(pixel_angle))  # at least 1.5 pixels wide
     reach = int(math.ceil(math.radians(3.0 * d1) / pixel_angle)) + 1
     top, bottom = max(int(rows.min()) - reach, 0), min(int(rows.max()) + reach + 1, h)
     # columns: the blob's circular span around its mean column, padded; the window's own
@@ -368,7 +378,8 @@ def share_to_log_gain(logit_share: float | np.ndarray, log_measured_share: float
     return logit_share - log_measured_share + np.log1p(-m)
 
 
-def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams()) -> RecoverResult:
+def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams(), *,
+                    valid: np.ndarray | None = None) -> RecoverResult:
     """Estimate the radiance an LDR photo clipped off: each clipped blob
     (:func:`clipped_blobs`, found on the image area-downsampled to at most ``work_width``
     columns, the resolution the prior was fitted at) gets the gain
@@ -379,7 +390,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
     spread over the blob as above. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
     its partly clipped pixels). Domain: ``image`` ``(H, W, 3)`` finite ≥ 0 with clip level
-    1, ``clipped`` ``(H, W)`` in [0, 1]; an image with nothing clipped is returned as is.
+    1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
+    pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
     """
     from envlight.detect import LUMA_REC709
 
@@ -388,13 +400,16 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     nothing = RecoverResult(image=image, estimates=(), owner=owner)
     if params.method == "none" or not np.any(clipped >= BLOB_CLIPPED):
         return nothing
-    small_image, small_clipped = image, clipped
+    small_image, small_clipped, small_valid = image, clipped, valid
     if w > params.work_width:
         from envlight.frame import area_downsample
 
         small_image = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32)
         small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32)
-    blobs = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs) if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
+        if valid is not None:
+            small_valid = area_downsample(valid.astype(np.float32), params.work_width) >= 0.5
+    blobs = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid)
+             if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
     if not blobs:
         return nothing
     members = _full_resolution_members(blobs, small_clipped.shape, clipped)

@@ -263,3 +263,19 @@ def test_a_clipped_light_no_cue_reaches_keeps_a_lower_bound_only() -> None:
     from envlight.rig import light_to_dict
 
     assert light_to_dict(light)["irradiance_range"][1] is None
+
+
+def test_unknown_pixels_of_a_partial_sphere_are_not_read_as_dark_surroundings() -> None:
+    """A photo sphere covering part of the canvas: its unknown pixels (zeros) next to the sun
+    must not read as a dark surround — the cues with ``valid`` match those of the whole sky."""
+    scene, _ = sunny_scene(128, 256, sun_azimuth_deg=30.0, sun_elevation_deg=40.0)
+    photo, clipped = photo_of(scene, MEAN)
+    h, w = clipped.shape
+    azimuth = (np.arange(w) + 0.5) / w * 360.0 - 180.0
+    valid = np.broadcast_to(azimuth[None, :] < 33.0, (h, w))  # the canvas ends 3° past the sun
+    cut = np.where(valid[:, :, None], photo, 0.0).astype(np.float32)
+    whole = clipped_blobs(photo, clipped)[0].cues["log_ring1"]
+    blind = clipped_blobs(cut, np.where(valid, clipped, 0.0))[0].cues["log_ring1"]
+    seen = clipped_blobs(cut, np.where(valid, clipped, 0.0), valid=valid)[0].cues["log_ring1"]
+    assert blind < whole - 0.2  # the zeros pull the surround down ...
+    assert abs(seen - whole) < 0.1  # ... unless they are known to be unknown
