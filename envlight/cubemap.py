@@ -1,6 +1,6 @@
 """Equirectangular panorama ↔ cube map, with an antialiasing (area) filter.
 
-Cube frame (OpenGL / KTX, fixed by issue 3)
+Cube frame (OpenGL / KTX)
 -------------------------------------------
 For texel ``(i, j)`` of an ``N x N`` face (``i`` = column, ``j`` = row, row 0 at the top),
 ``a = 2 (i + 1/2) / N - 1`` and ``b = 2 (j + 1/2) / N - 1``; the texel looks along

@@ -1,4 +1,4 @@
-"""Adaptive rig: simulate only the effects a scene calls for (issue 7).
+"""Adaptive rig: simulate only the effects a scene calls for.
 
 The thesis always emits up to 8 shadow-casting lights (§4.4) and notes (§7.2) that 8 lights
 already slow the renderer and that glossy floor reflections of lamps come out as false

@@ -38,7 +38,7 @@ REDUCE_FACTORS = (1, 2, 4, 8)
 #: projection, eq 4.2 on the 0–255 scale) would overflow float32 to inf.
 FLOAT_CEILING = 1e30
 #: Finite HDR samples of smaller magnitude (subnormal floats, 1e-45) are read as 0: an
-#: image of them made eq 4.3's scale 2 / (min + max) overflow float32 (issue 18).
+#: image of them made eq 4.3's scale 2 / (min + max) overflow float32.
 FLOAT_FLOOR = 1e-30
 
 

@@ -34,7 +34,7 @@ class DetectJob:
     images: bool = True  # write mask.png and overlay.jpg
     #: decode JPEGs at 1/2, 1/4 or 1/8 size in the DCT domain, as far as the result is
     #: still ≥ analysis_width wide (see :func:`decode_reduction`, io.read_panorama's bias
-    #: note): on by default since issue 16 (an 8K JPEG decoded at 2048 columns: a quarter of
+    #: note): on by default (an 8K JPEG decoded at 2048 columns: a quarter of
     #: the decode's time and none of its 96 MB; no error added, docs/accuracy.md);
     #: ``analysis_width=None`` (``--quality best``) decodes every pixel
     fast_decode: bool = True
@@ -46,7 +46,7 @@ class DetectJob:
     photo: Any = None
     yaw_deg: float = 0.0
     sun: Any = None
-    #: "adaptive" (default): only the effects the scene calls for (envlight.effects, issue 7);
+    #: "adaptive" (default): only the effects the scene calls for (envlight.effects);
     #: "full": every detected light (thesis behaviour). Both get the ``effects`` block.
     rig: str = "adaptive"
     #: envlight.effects.EffectsParams of the adaptive step (None = defaults).

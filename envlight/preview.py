@@ -1,4 +1,4 @@
-"""Offline preview: what a rig simulates, beside what the panorama itself would give (issue 7).
+"""Offline preview: what a rig simulates, beside what the panorama itself would give.
 
 envlight's stand-in for the thesis's Unity real-time phase (§4.5: SH/ambient, cubemap
 reflections, shadow catcher). Pure numpy ray casting, no GPU: a diffuse sphere and a mirror
