@@ -422,7 +422,7 @@ class Scorer:
         # exactly) comes first, and the Fibonacci normals are turned by the same angle. So
         # rolling the input by k columns gives the very same truth and the same error for
         # every rig turned with it: the adaptive rig's decisions do not depend on where the
-        # seam is (issue 5's rotation property), where a fixed grid flipped folds and merges.
+        # seam is (the rotation property of tests/test_properties.py), where a fixed grid flipped folds and merges.
         pixels = np.asarray(pixels, dtype=np.float32)
         width = pixels.shape[1]
         columns = np.sum(pixels @ LUMA_REC709.astype(np.float32), axis=0, dtype=np.float64)
