@@ -7,7 +7,7 @@ Two methods, chosen with ``method=`` (:data:`METHODS`):
 * ``"thesis"``: the thesis's eqs 4.7–4.8 verbatim: a colour-sensor RGB→XYZ matrix
   (TAOS TCS3414 application note) then McCamy (1992)'s cubic. It is meant for a raw
   colour-sensor reading, not linear sRGB: for sRGB white (1, 1, 1) it gives ≈ 8890 K
-  instead of 6504 K (see docs/cct.md), and it yields negative or infinite "temperatures"
+  instead of 6504 K (see docs/detect.md, "Colour temperature"), and it yields negative or infinite "temperatures"
   for saturated colours. Those become ``None`` with a reason.
 
 A CCT is undefined — ``kelvin=None`` and a ``reason`` — for black or non-finite colours,

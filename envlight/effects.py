@@ -64,7 +64,6 @@ from envlight.frame import (
 )
 
 RIGS = ("adaptive", "full")
-SHADOW_MODES = ("none", "soft", "hard")
 
 
 @dataclass(frozen=True)

@@ -242,10 +242,7 @@ def _detect_photo(panorama: io.Panorama, job: DetectJob, metadata: Any, *, scori
         image = np.ascontiguousarray(canvas[:, :, :3])
         clipped = np.ascontiguousarray(canvas[:, :, 3]) if at_clip is not None else None
         full = np.broadcast_to(np.zeros((1, 1, 3), np.float32), (metadata.crop.full_height, metadata.crop.full_width, 3))
-        changes: dict[str, Any] = {"pixels": full}
-        if hasattr(panorama, "source_size"):
-            changes.update(source_size=None, reduce=1)
-        reference = dataclasses.replace(panorama, **changes)
+        reference = dataclasses.replace(panorama, pixels=full, source_size=None, reduce=1)
     else:
         image, clipped = analysis_image(panorama.pixels, job.analysis_width, clip_level=clip_level, clipped=panorama.clipped)
     extra: dict[str, Any] = {}

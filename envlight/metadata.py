@@ -41,17 +41,6 @@ from typing import Any
 import numpy as np
 
 GPANO_NS = "http://ns.google.com/photos/1.0/panorama/"
-RDF_NS = "http://www.w3.org/1999/02/22-rdf-syntax-ns#"
-GPANO_FIELDS = (
-    "PoseHeadingDegrees",
-    "ProjectionType",
-    "FullPanoWidthPixels",
-    "FullPanoHeightPixels",
-    "CroppedAreaImageWidthPixels",
-    "CroppedAreaImageHeightPixels",
-    "CroppedAreaLeftPixels",
-    "CroppedAreaTopPixels",
-)
 _OFFSET = re.compile(r"^\s*([+-])(\d{1,2}):?(\d{2})\s*$")
 
 

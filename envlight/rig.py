@@ -1,4 +1,4 @@
-"""The lighting rig as a JSON document (output contract ``schema: 1``, docs/schema.md).
+"""The lighting rig as a JSON document (output contract ``schema: 1``, docs/lights.schema.json).
 
 Pure conversion from results to plain dicts; writing them is :mod:`envlight.io`'s job.
 Numbers are rounded to a fixed number of significant digits so that the same input and

@@ -575,8 +575,7 @@ def apply_sun(
                 energy = math.sqrt(prior * energy)
             if energy > sun.irradiance_luminance or prior is not None:
                 changes["irradiance"] = tuple(float(c) for c in colour / colour_y * energy)
-                if hasattr(sun, "irradiance_source"):
-                    changes["irradiance_source"] = "sky-model"
+                changes["irradiance_source"] = "sky-model"
                 record["irradiance_source"] = "sky-model"
                 record["irradiance_measured"] = [_round(c) for c in sun.irradiance]
     lights[index] = replace(sun, **changes)
