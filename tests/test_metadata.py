@@ -142,7 +142,9 @@ def test_garbled_file_still_detects(tmp_path: Path) -> None:
 
     document = json.loads(result.stdout)
     assert document["lights"] and document["metadata"]["warnings"]
-    assert all("kind" not in light for light in document["lights"])
+    # garbled metadata gives no place and time, so no predicted sun (a sun the image itself
+    # shows may still be recognised: docs/detect.md "Clipped lights")
+    assert document.get("sun", {}).get("status") != "found" and "predicted" not in document.get("sun", {})
 
 
 def test_local_time_without_offset_guesses_from_longitude_and_override_settles_it() -> None:
