@@ -38,6 +38,7 @@ import numpy as np
 
 from envlight import frame
 from envlight.errors import ImageShapeError, ParameterError, check_choice
+from envlight.heap import release_freed_memory
 
 #: Face order used everywhere (names for files ``<stem>_<face>.exr``).
 FACES = ("px", "nx", "py", "ny", "pz", "nz")
@@ -353,6 +354,10 @@ def polar_footprint_px(elevation: np.ndarray, size: int, width: int) -> np.ndarr
     return width * np.tan(np.abs(elevation)) / (math.pi * size)
 
 
+#: Rows blurred per ``cv2.blur`` call in :func:`_blur_rows` (bounds its temporaries to ~3 x 200 rows).
+_BLUR_CHUNK_ROWS = 64
+
+
 def _blur_rows(cap: np.ndarray, kernel: np.ndarray) -> None:
     """Box-blur each row of ``cap`` in place along the (wrapping) azimuth, row ``r`` with the
     odd width ``kernel[r]`` (``cv2.blur``: running sums, cost independent of the width);
@@ -366,9 +371,10 @@ def _blur_rows(cap: np.ndarray, kernel: np.ndarray) -> None:
         band = np.flatnonzero(kernel == k)
         lo, hi = int(band.min()), int(band.max()) + 1  # contiguous: the kernel is monotone in the row
         half = int(k) // 2
-        sub = cap[lo:hi]
-        padded = np.concatenate([sub[:, width - half:], sub, sub[:, :half]], axis=1)  # wrap
-        cap[lo:hi] = cv2.blur(padded, (int(k), 1), borderType=cv2.BORDER_REPLICATE)[:, half:half + width]
+        for start in range(lo, hi, _BLUR_CHUNK_ROWS):  # rows are independent: same values, small temporaries
+            sub = cap[start:min(hi, start + _BLUR_CHUNK_ROWS)]
+            padded = np.concatenate([sub[:, width - half:], sub, sub[:, :half]], axis=1)  # wrap
+            sub[...] = cv2.blur(padded, (int(k), 1), borderType=cv2.BORDER_REPLICATE)[:, half:half + width]
 
 
 def _polar_patch(pixels: np.ndarray, size: int, centre_v: np.ndarray, pole: str = "py") -> tuple[slice, np.ndarray] | None:
@@ -430,36 +436,48 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
     scale = max(1, math.ceil(width / (4.0 * size) - 1e-9))
     fine = size * scale
     centre_maps, corner_maps_ = face_maps(fine, width, height), corner_maps(fine, width, height)
-    faces = []
-    # one scratch buffer each for the centre samples, the corner samples and their 2x2 sums,
-    # reused by the six faces (fresh 150 MB per face at 8K cost more in page faults than the
-    # arithmetic); a face returned as float32 gets its own array from addWeighted.
-    centre = np.empty((fine, fine, 3), np.float32)
+    release_freed_memory()
+    faces: dict[str, np.ndarray] = {}
+    # scratch reused by the six faces (fresh 150 MB per face at 8K cost more in page faults
+    # than the arithmetic): the corner samples, overwritten in place by their 2x2 sums
+    # (cv2.boxFilter reads row i+1 before it writes row i), and the centre samples one row
+    # band at a time (each texel's value depends only on its own samples).
+    centre = np.empty((min(fine, _AREA_BAND_ROWS), fine, 3), np.float32)
     corner = np.empty(corner_maps_[0][0].shape + (3,), np.float32)
-    box = np.empty_like(corner)
-    for name, (cu, cv), (ku, kv) in zip(FACES, centre_maps, corner_maps_):
-        cv2.remap(pixels, cu, cv, cv2.INTER_LINEAR, dst=centre, borderMode=cv2.BORDER_WRAP)
+    for index in (2, 3, 0, 1, 4, 5):  # the polar faces (and their bands) first, while the output is mostly untouched
+        name, (cu, cv), (ku, kv) = FACES[index], centre_maps[index], corner_maps_[index]
         cv2.remap(pixels, ku, kv, cv2.INTER_LINEAR, dst=corner, borderMode=cv2.BORDER_WRAP)
-        patch = None  # the other pole's band is freed before this one is made
         patch = _polar_patch(pixels, fine, centre_maps[FACES.index("py")][1], name) if name in ("py", "ny") else None
+        square, source = patch if patch is not None else (slice(0, 0), pixels)
+        offset = np.float32(height - source.shape[0] if name == "ny" else 0.0)
         if patch is not None:
-            square, source = patch
-            offset = np.float32(0.0 if name == "py" else height - source.shape[0])
             band = slice(square.start, square.stop + 1)
-            centre[square, square] = cv2.remap(source, np.ascontiguousarray(cu[square, square]), np.ascontiguousarray(cv[square, square] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
             corner[band, band] = cv2.remap(source, np.ascontiguousarray(ku[band, band]), np.ascontiguousarray(kv[band, band] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        cv2.boxFilter(corner, -1, (2, 2), dst=box, normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
-        target = None if targets is None or scale > 1 else targets[len(faces)]
-        if target is not None:  # write the half-float result in place (caller checked the range)
-            faces.append(cv2.addWeighted(centre, CENTRE_WEIGHT, box[:fine, :fine], (1.0 - CENTRE_WEIGHT) / 4.0, 0.0, dst=target, dtype=cv2.CV_16F))
-            continue
-        face = cv2.addWeighted(centre, CENTRE_WEIGHT, box[:fine, :fine], (1.0 - CENTRE_WEIGHT) / 4.0, 0.0)
+        box = cv2.boxFilter(corner, -1, (2, 2), dst=corner, normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+        target = None if targets is None or scale > 1 else targets[index]
+        face = np.empty((fine, fine, 3), np.float32) if target is None else target
+        for lo in range(0, fine, centre.shape[0]):
+            rows = slice(lo, min(fine, lo + centre.shape[0]))
+            samples = centre[: rows.stop - lo]
+            cv2.remap(pixels, cu[rows], cv[rows], cv2.INTER_LINEAR, dst=samples, borderMode=cv2.BORDER_WRAP)
+            inner = slice(max(lo, square.start), min(rows.stop, square.stop))  # this band's part of the polar square
+            if inner.start < inner.stop:
+                samples[inner.start - lo : inner.stop - lo, square] = cv2.remap(source, np.ascontiguousarray(cu[inner, square]), np.ascontiguousarray(cv[inner, square] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+            # half targets: written in place (the caller checked the range)
+            out = cv2.addWeighted(samples, CENTRE_WEIGHT, box[rows, :fine], (1.0 - CENTRE_WEIGHT) / 4.0, 0.0, dst=face[rows], dtype=cv2.CV_16F if face.dtype == np.float16 else cv2.CV_32F)
+            if not np.shares_memory(out, face):  # OpenCV could not write into the view
+                face[rows] = out
+        del patch, source  # the polar band is freed before the other pole's is made
+        release_freed_memory()
         if scale > 1:
             fine_omega, coarse_omega = _downsample_weights(size, scale)
             face = cv2.resize(face * fine_omega, (size, size), interpolation=cv2.INTER_AREA) / coarse_omega
-        faces.append(face)
-    return faces
+        faces[name] = face
+    return [faces[name] for name in FACES]
 
+
+#: Rows of the area filter's centre samples resampled at a time (2048-px faces: 6 MB of scratch).
+_AREA_BAND_ROWS = 256
 
 #: Filters of :func:`equirect_to_cube` (``CubemapParams.filter``).
 METHODS = {"area": _faces_area, "bilinear": _faces_bilinear, "nearest": _faces_nearest}
@@ -613,12 +631,9 @@ def equirect_to_layout(
         targets.append(None if rotated else image[row * size:(row + 1) * size, col * size:(col + 1) * size])
     faces = _faces_area(array, size, targets)
     for name, face, target in zip(FACES, faces, targets):
-        col, row = _cells(params.layout)[name]
-        cell = image[row * size:(row + 1) * size, col * size:(col + 1) * size]
-        if target is None:
-            _store(cell, face[::-1, ::-1] if params.layout == "vcross" and name == "nz" and params.vcross_style == "rotated" else face)
-        elif not np.shares_memory(face, image):  # OpenCV could not write into the view
-            _store(cell, face)
+        if target is None or not np.shares_memory(face, image):  # the rotated cell, or OpenCV did not write in place
+            col, row = _cells(params.layout)[name]
+            _store(image[row * size:(row + 1) * size, col * size:(col + 1) * size], face if target is not None else face[::-1, ::-1] if params.layout == "vcross" and name == "nz" and params.vcross_style == "rotated" else face)
     attributes = layout_attributes(params.layout, params.vcross_style, params.filter, size)
     return image, attributes, size
 
