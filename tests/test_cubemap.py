@@ -383,3 +383,44 @@ def test_fused_half_layout_equals_two_steps(layout, style, scale):
     assert image.dtype == np.float16 and size == 32 and attributes["envlight:layout"] == layout
     assert np.array_equal(np.isinf(image), np.isinf(two_step)) and not np.isinf(image).any()
     assert np.allclose(image.astype(np.float32), two_step.astype(np.float32), rtol=1e-3, atol=0)
+
+
+def _textured(height: int, width: int) -> np.ndarray:
+    rng = np.random.default_rng(16)
+    pano = rng.uniform(0.0, 4.0, (height, width, 3)).astype(np.float32)
+    pano[: height // 8] *= 50.0  # a bright sky band: the polar prefilter and its square matter
+    return pano
+
+
+@pytest.mark.parametrize(("width", "size"), [(256, 64), (250, 61), (256, 20)])
+def test_area_filter_row_bands_and_blur_chunks_do_not_change_values(monkeypatch, width, size):
+    pano = _textured(width // 2, width)
+    params = cm.CubemapParams(face_size=size, layout="vcross")
+    whole = cm.equirect_to_cube(pano, params).faces
+    whole_layout = cm.equirect_to_layout(pano, params, dtype=np.float16)[0]
+    monkeypatch.setattr(cm, "_AREA_BAND_ROWS", 7)  # many bands, the last one short
+    monkeypatch.setattr(cm, "_BLUR_CHUNK_ROWS", 3)
+    banded = cm.equirect_to_cube(pano, params).faces
+    for a, b in zip(whole, banded):
+        assert a.dtype == b.dtype == np.float32 and a.tobytes() == b.tobytes()
+    banded_layout = cm.equirect_to_layout(pano, params, dtype=np.float16)[0]
+    assert banded_layout.dtype == np.float16 and banded_layout.tobytes() == whole_layout.tobytes()
+    # the fused half layout holds the same values as faces assembled afterwards
+    assert banded_layout.tobytes() == cm.assemble(banded, "vcross", dtype=np.float16).tobytes()
+
+
+def test_area_filter_leaves_the_panorama_unchanged():
+    pano = _textured(128, 256)
+    before = pano.copy()
+    cm.equirect_to_layout(pano, cm.CubemapParams(face_size=64), dtype=np.float16)
+    cm.equirect_to_cube(pano, cm.CubemapParams(face_size=30))
+    assert pano.tobytes() == before.tobytes()
+
+
+def test_release_freed_memory_changes_no_values():
+    from envlight.heap import release_freed_memory
+
+    faces = cm.equirect_to_cube(_textured(64, 128)).faces
+    copies = [f.copy() for f in faces]
+    assert release_freed_memory() is None
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(faces, copies))
