@@ -424,3 +424,15 @@ def test_release_freed_memory_changes_no_values():
     copies = [f.copy() for f in faces]
     assert release_freed_memory() is None
     assert all(a.tobytes() == b.tobytes() for a, b in zip(faces, copies))
+
+
+def test_box_sum_in_place_equals_a_separate_output():
+    """The area filter sums the 2x2 corners in place; an OpenCV whose boxFilter ran in
+    parallel stripes or read rows after writing them would fail here."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    corner = (rng.standard_normal((2049, 2064, 3)) * np.exp(rng.uniform(-20.0, 20.0, (2049, 2064, 3)))).astype(np.float32)
+    expected = cv2.boxFilter(corner, -1, (2, 2), normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+    out = cv2.boxFilter(corner, -1, (2, 2), dst=corner, normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
+    assert np.shares_memory(out, corner) and out.tobytes() == expected.tobytes()
