@@ -354,10 +354,6 @@ def polar_footprint_px(elevation: np.ndarray, size: int, width: int) -> np.ndarr
     return width * np.tan(np.abs(elevation)) / (math.pi * size)
 
 
-#: Rows blurred per ``cv2.blur`` call in :func:`_blur_rows` (bounds its temporaries to ~3 x 200 rows).
-_BLUR_CHUNK_ROWS = 64
-
-
 def _blur_rows(cap: np.ndarray, kernel: np.ndarray) -> None:
     """Box-blur each row of ``cap`` in place along the (wrapping) azimuth, row ``r`` with the
     odd width ``kernel[r]`` (``cv2.blur``: running sums, cost independent of the width);
@@ -438,10 +434,9 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
     centre_maps, corner_maps_ = face_maps(fine, width, height), corner_maps(fine, width, height)
     release_freed_memory()
     faces: dict[str, np.ndarray] = {}
-    # scratch reused by the six faces (fresh 150 MB per face at 8K cost more in page faults
-    # than the arithmetic): the corner samples, overwritten in place by their 2x2 sums
-    # (cv2.boxFilter reads row i+1 before it writes row i), and the centre samples one row
-    # band at a time (each texel's value depends only on its own samples).
+    # scratch reused by the faces (fresh 150 MB per face at 8K cost more in page faults than the
+    # arithmetic): the corner samples, overwritten by their 2x2 sums (cv2.boxFilter reads row
+    # i+1 before writing row i), and the centre samples a row band at a time (texels are independent).
     centre = np.empty((min(fine, _AREA_BAND_ROWS), fine, 3), np.float32)
     corner = np.empty(corner_maps_[0][0].shape + (3,), np.float32)
     for index in (2, 3, 0, 1, 4, 5):  # the polar faces (and their bands) first, while the output is mostly untouched
@@ -455,7 +450,7 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
             corner[band, band] = cv2.remap(source, np.ascontiguousarray(ku[band, band]), np.ascontiguousarray(kv[band, band] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         box = cv2.boxFilter(corner, -1, (2, 2), dst=corner, normalize=False, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
         target = None if targets is None or scale > 1 else targets[index]
-        face = np.empty((fine, fine, 3), np.float32) if target is None else target
+        face = np.empty((fine, fine, 3), np.float32) if target is None else target  # half: the caller checked the range
         for lo in range(0, fine, centre.shape[0]):
             rows = slice(lo, min(fine, lo + centre.shape[0]))
             samples = centre[: rows.stop - lo]
@@ -463,7 +458,6 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
             inner = slice(max(lo, square.start), min(rows.stop, square.stop))  # this band's part of the polar square
             if inner.start < inner.stop:
                 samples[inner.start - lo : inner.stop - lo, square] = cv2.remap(source, np.ascontiguousarray(cu[inner, square]), np.ascontiguousarray(cv[inner, square] - offset), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-            # half targets: written in place (the caller checked the range)
             out = cv2.addWeighted(samples, CENTRE_WEIGHT, box[rows, :fine], (1.0 - CENTRE_WEIGHT) / 4.0, 0.0, dst=face[rows], dtype=cv2.CV_16F if face.dtype == np.float16 else cv2.CV_32F)
             if not np.shares_memory(out, face):  # OpenCV could not write into the view
                 face[rows] = out
@@ -478,6 +472,8 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
 
 #: Rows of the area filter's centre samples resampled at a time (2048-px faces: 6 MB of scratch).
 _AREA_BAND_ROWS = 256
+#: Rows blurred per ``cv2.blur`` call in :func:`_blur_rows` (bounds its temporaries: 6 MB at 8K).
+_BLUR_CHUNK_ROWS = 64
 
 #: Filters of :func:`equirect_to_cube` (``CubemapParams.filter``).
 METHODS = {"area": _faces_area, "bilinear": _faces_bilinear, "nearest": _faces_nearest}
