@@ -310,6 +310,7 @@ class RecoverParams:
     sun_min_falloff: float = 0.1
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
+    sun_sky_gain: float = 0.0
     max_blobs: int = 32
     work_width: int = 1024
 
@@ -323,6 +324,7 @@ class RecoverParams:
         check_range("sun_min_elevation_deg", self.sun_min_elevation_deg, -90.0, 90.0)
         check_range("sun_min_share", self.sun_min_share, 0.0, 1.0)
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
+        check_range("sun_sky_gain", self.sun_sky_gain, 0.0, 1e6)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
@@ -431,7 +433,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
-        share = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2) if kind == "sun" else 0.0
+        share = _disc_share(blob, gain, params) if kind == "sun" else 0.0
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
@@ -467,6 +469,16 @@ def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], cl
     order = np.argsort(assigned, kind="stable")
     bounds = np.searchsorted(assigned[order], np.arange(len(blobs) + 2))
     return [(rows[order[bounds[i]:bounds[i + 1]]], cols[order[bounds[i]:bounds[i + 1]]]) for i in range(1, len(blobs) + 1)]
+
+
+def _disc_share(blob: Blob, gain: float, params: RecoverParams) -> float:
+    """The share of a sun blob's added energy that goes into its disc: with
+    ``sun_sky_gain`` k > 0, what the blob's sky cannot hold — its pixels at most k × the clip
+    level — ``max(0, (g − k) / (g − 1))``; else ``min(1, (sun_disc_radius_deg / r)²)``."""
+    compact = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2)
+    if params.sun_sky_gain > 0.0 and gain > 1.0:
+        return max(compact, (gain - params.sun_sky_gain) / (gain - 1.0))
+    return compact
 
 
 def sun_centre(blob: Blob) -> tuple[float, float, float]:
