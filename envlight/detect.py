@@ -33,6 +33,7 @@ from envlight.cct import CCTResult, correlated_colour_temperature
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     FRAME,
+    LUMA_REC709,
     area_downsample,
     column_azimuths,
     cone_cosines,
@@ -45,7 +46,6 @@ from envlight.frame import (
 if TYPE_CHECKING:
     from envlight.recover import RecoverParams, RecoverResult
 
-LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
 SIZE_MEASURES = ("solid_angle", "bbox")
 LARGE_REGION_POLICIES = ("split", "ambient")
 RECOVER_METHODS = ("prior", "clip-gain", "none")

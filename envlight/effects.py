@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from envlight.ambient import SH_BAND_FACTORS, sh_basis, sh_irradiance
-from envlight.detect import LUMA_REC709, NOT_COMPUTED
+from envlight.detect import NOT_COMPUTED
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.evaluate import (
     TRUTH_WIDTH,
@@ -55,6 +55,7 @@ from envlight.evaluate import (
     rig_irradiance,
 )
 from envlight.frame import (
+    LUMA_REC709,
     angular_distance_deg,
     as_radiance,
     cone_cosines,

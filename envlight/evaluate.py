@@ -27,7 +27,7 @@ import numpy as np
 
 from envlight.ambient import sh_basis, sh_irradiance
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_range
-from envlight.frame import FRAME, angular_distance_deg, direction_grid, row_solid_angles
+from envlight.frame import FRAME, LUMA_REC709, angular_distance_deg, direction_grid, row_solid_angles
 from envlight.limits import MAX_LIGHTS, RIG_VALUE_CEILING
 
 #: Width the truth is area-downsampled to for brute-force integration (1.4°/px); the
@@ -137,7 +137,6 @@ def relative_rmse(estimate: np.ndarray, truth: np.ndarray, *, scale_invariant: b
 
 # --------------------------------------------------------------------------- full evaluation
 
-LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
 #: The unit sphere of the shadow test rests on the floor ``y = 0``: centre (0, 1, 0).
 SPHERE_CENTRE = np.array([0.0, 1.0, 0.0])
 

@@ -38,10 +38,10 @@ import numpy as np
 from envlight.ambient import SH_BAND_FACTORS, SH_CONSTANTS, sh_basis
 from envlight.errors import InputError, ParameterError, check_choice, check_range
 from envlight.frame import FRAME
+from envlight.frame import LUMA_REC709 as LUMA
 from envlight.rig import round_sig
 
 #: Rec.709 luminance weights (thesis eq 4.1), as :func:`envlight.detect.luminance`.
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 # --------------------------------------------------------------------------- frames
 

@@ -32,6 +32,10 @@ from envlight.errors import ParameterError
 
 FRAME = "envlight-v1"
 
+#: Rec. 709 / sRGB luminance weights of linear RGB (ITU-R BT.709-6, Y row of the RGB → XYZ
+#: matrix): ``Y = 0.2126 R + 0.7152 G + 0.0722 B``. The one luma vector of envlight.
+LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
+
 
 def as_radiance(pixels: np.ndarray, name: str = "pixels") -> np.ndarray:
     """``pixels`` in the array convention: ``(H, W, 3) float32`` (else :class:`ParameterError`

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from envlight.errors import ImageShapeError, ParameterError, check_choice, check_range
+from envlight.frame import LUMA_REC709
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
 
 CODES = 256
@@ -175,7 +176,7 @@ class HDRResult:
 
     def summary(self) -> dict[str, Any]:
         """A JSON-ready record of the merge (no arrays)."""
-        luma = self.radiance @ np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+        luma = self.radiance @ LUMA_REC709.astype(np.float32)
         positive = luma[luma > 0]
         record: dict[str, Any] = {
             "mode": self.mode,
@@ -715,7 +716,7 @@ def bracket_panorama(result: HDRResult, path: str = "merged.exr") -> Any:
 def mid_grey_scale(radiance: np.ndarray, grey: float = 0.18) -> float:
     """The exposure that puts the median luminance of ``radiance`` at ``grey`` (a camera's
     auto-exposure target for EV 0); 1 for an image without positive luminance."""
-    luma = np.asarray(radiance, dtype=np.float32) @ np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+    luma = np.asarray(radiance, dtype=np.float32) @ LUMA_REC709.astype(np.float32)
     median = float(np.median(luma))
     return grey / median if median > 0.0 and math.isfinite(median) else 1.0
 

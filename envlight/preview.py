@@ -24,10 +24,9 @@ from typing import Any
 import numpy as np
 
 from envlight.ambient import sh_basis, sh_irradiance
-from envlight.detect import LUMA_REC709
 from envlight.errors import ParameterError, check_range
 from envlight.evaluate import downsample_truth
-from envlight.frame import as_radiance, direction_grid, direction_to_pixel, row_solid_angles
+from envlight.frame import LUMA_REC709, as_radiance, direction_grid, direction_to_pixel, row_solid_angles
 
 SPHERE_RADIUS = 1.0
 DIFFUSE_CENTRE = np.array([-1.25, 1.0, 0.0])

@@ -107,7 +107,8 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     the scene's level and clipped share count only those. Domain: finite ``image`` ≥ 0,
     ``clipped`` in [0, 1]; an image without clipped pixels has no blobs.
     """
-    from envlight.detect import LUMA_REC709, label_regions, luminance
+    from envlight.detect import label_regions, luminance
+    from envlight.frame import LUMA_REC709
 
     h, w = clipped.shape
     mask = clipped >= BLOB_CLIPPED
@@ -395,7 +396,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
     """
-    from envlight.detect import LUMA_REC709
+    from envlight.frame import LUMA_REC709
 
     h, w = clipped.shape
     owner = np.zeros((h, w), dtype=np.int32)

@@ -478,8 +478,7 @@ def apply_sun(
     """
     from dataclasses import replace
 
-    from envlight.detect import LUMA_REC709
-    from envlight.frame import angular_distance_deg, direction_to_azimuth_elevation
+    from envlight.frame import LUMA_REC709, angular_distance_deg, direction_to_azimuth_elevation
 
     lights = list(lights)
     heading = getattr(metadata, "heading_deg", None)
