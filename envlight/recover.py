@@ -268,6 +268,8 @@ PRIOR = Prior(
 
 METHODS = ("prior", "none")
 PRIOR_TARGETS = ("log-gain", "logit-share")
+#: The colour of a sun's added energy: its blob's mean colour, or neutral (equal RGB).
+SUN_COLOURS = ("blob", "neutral")
 
 
 @dataclass(frozen=True)
@@ -292,6 +294,10 @@ class RecoverParams:
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
+    sun_colour: the colour of a sun's added energy (:data:`SUN_COLOURS`): "blob", its blob's
+        mean colour (right for a low sun's orange glow, too blue for a high sun in a clipped
+        blue sky), or "neutral", equal RGB of its luminance (docs/accuracy.md: neither is
+        better held out).
     sun_disc_radius_deg: the share of a sun's excess put into its disc is
         ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
         compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
@@ -312,6 +318,7 @@ class RecoverParams:
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     sun_sky_gain: float = 0.0
+    sun_colour: str = "blob"
     max_blobs: int = 32
     work_width: int = 1024
 
@@ -326,6 +333,7 @@ class RecoverParams:
         check_range("sun_min_share", self.sun_min_share, 0.0, 1.0)
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_sky_gain", self.sun_sky_gain, 0.0, 1e6)
+        check_choice("sun_colour", self.sun_colour, SUN_COLOURS)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
@@ -440,7 +448,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         if kind == "sun":
             core_rows, core_cols = _core_disc(sun_centre(blob), params.sun_core_deg, h, w)
             core_omega = float(np.sum(omega_rows[core_rows]))
-            out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
+            colour = measured_rgb[i] if params.sun_colour == "blob" else np.full(3, measured[i])  # neutral: the luminance in equal RGB
+            out[core_rows, core_cols] += (share * (gain - 1.0) * colour / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)), cues=dict(blob.cues)))
