@@ -39,6 +39,7 @@ from envlight.frame import (
     cone_cosines,
     direction_to_azimuth_elevation,
     direction_to_pixel,
+    nonzero_flat,
     row_elevations,
     row_solid_angles,
 )
@@ -344,7 +345,7 @@ def region_sizes(labels: np.ndarray, count: int, *, measure: str = "solid_angle"
     """
     check_choice("measure", measure, SIZE_MEASURES)
     h, w = labels.shape
-    rows, cols = np.nonzero(labels)
+    rows, cols = np.divmod(nonzero_flat(labels), w)
     ids = labels[rows, cols] - 1
     if measure == "solid_angle":
         omega = row_solid_angles(h, w)
@@ -456,7 +457,7 @@ def _region_pixels(region_labels: np.ndarray, count: int) -> Callable[[int], np.
     """``pixels_of(rid)``: the flat pixel indices of region ``rid`` (1..count) of a label map,
     in raster order — one sort for all regions instead of a full-image comparison each."""
     flat = region_labels.reshape(-1)
-    members = np.flatnonzero(flat)
+    members = nonzero_flat(region_labels)
     order = members[np.argsort(flat[members], kind="stable")]
     bounds = np.concatenate([[0], np.cumsum(np.bincount(flat[members], minlength=count + 1)[1:])])
     return lambda rid: order[bounds[rid - 1] : bounds[rid]]
@@ -589,7 +590,7 @@ def light_properties(
     ``cct_method=None`` skips the CCT (``NOT_COMPUTED``), for callers that rank first.
     """
     h, w = labels.shape
-    rows, cols = np.nonzero(labels)
+    rows, cols = np.divmod(nonzero_flat(labels), w)
     if count == 0 or rows.size == 0:
         return []
     ids = labels[rows, cols] - 1

@@ -203,6 +203,21 @@ def cone_cosines(direction: np.ndarray, angle: float, height: int, width: int) -
     return rows, cols, np.cos(elevation)[:, None] * horizontal[None, :] + (np.sin(elevation) * d[1])[:, None]
 
 
+def nonzero_flat(array: np.ndarray) -> np.ndarray:
+    """``np.flatnonzero`` of a 2-D array — the same indices in the same raster order — with
+    only the rows holding a nonzero value scanned: a label map's lights cover few rows of an
+    analysis image, and a full scan costs ~5 ms at 2048 × 1024 each time."""
+    a = np.asarray(array)
+    rows = np.flatnonzero(a.any(axis=1))
+    if rows.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    w = a.shape[1]
+    if rows[-1] - rows[0] + 1 == rows.size:  # one band of rows: a view, no copy
+        return np.flatnonzero(a[rows[0] : rows[-1] + 1]) + int(rows[0]) * w
+    index = np.flatnonzero(a[rows])
+    return rows[index // w] * w + index % w
+
+
 def angular_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle in degrees between directions ``a`` and ``b`` (``(..., 3)``, any length > 0).
 

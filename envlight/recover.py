@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from envlight.errors import ParameterError, check_choice, check_range
-from envlight.frame import direction_to_azimuth_elevation, row_solid_angles
+from envlight.frame import direction_to_azimuth_elevation, nonzero_flat, row_solid_angles
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -116,7 +116,7 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
         return []
     labels, count = label_regions(mask)
     omega_rows = row_solid_angles(h, w)
-    pixels = np.flatnonzero(mask)  # every per-blob sum runs over the blobs' own pixels only
+    pixels = nonzero_flat(mask)  # every per-blob sum runs over the blobs' own pixels only
     ids = labels.ravel()[pixels] - 1
     omega = omega_rows[pixels // w]
     area = np.bincount(ids, weights=omega, minlength=count)
@@ -468,7 +468,7 @@ def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], cl
     small = np.zeros(small_shape, dtype=np.int64)
     for i, b in enumerate(blobs, start=1):
         small[b.rows, b.cols] = i
-    pixels = np.flatnonzero(labels)
+    pixels = nonzero_flat(labels)
     rows, cols = np.divmod(pixels, w)
     component = labels.ravel()[pixels]
     owner = small[rows * small_shape[0] // h, cols * small_shape[1] // w]
@@ -529,9 +529,9 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     h, w = labels.shape
     omega_rows = row_solid_angles(h, w)
     count = int(labels.max()) if lights and labels.size else 0
-    lit = np.flatnonzero(labels)  # sums over the lights' and the estimates' own pixels only
+    lit = nonzero_flat(labels)  # sums over the lights' and the estimates' own pixels only
     low = np.bincount(labels.ravel()[lit], weights=measured_luma.ravel()[lit] * omega_rows[lit // w], minlength=count + 1)
-    changed = np.flatnonzero(recovered.owner)
+    changed = nonzero_flat(recovered.owner)
     added = (luminance(recovered.image.reshape(-1, 3)[changed]).astype(np.float64) - measured_luma.ravel()[changed]) * omega_rows[changed // w]
     owners = len(recovered.estimates) + 1
     share = np.bincount(labels.ravel()[changed] * owners + recovered.owner.ravel()[changed], weights=added,

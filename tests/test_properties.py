@@ -453,3 +453,15 @@ def test_detect_rejects_a_wrong_shape_with_a_parameter_error():
         detect.detect(np.zeros((4, 8), np.float32))
     with pytest.raises(EnvlightError):
         detect.detect(np.zeros((4, 8, 4), np.float32))
+
+
+@examples(40)
+@given(st.integers(1, 40), st.integers(1, 40), st.integers(0, 2**31 - 1), st.floats(0.0, 1.0))
+def test_nonzero_flat_is_flatnonzero(h, w, seed, density):
+    """frame.nonzero_flat scans only the rows holding a nonzero value: the same indices in the
+    same order as np.flatnonzero, for scattered rows, one band, or none."""
+    from envlight.frame import nonzero_flat
+
+    rng = np.random.default_rng(seed)
+    labels = (rng.random((h, w)) < density * rng.random((h, 1))).astype(np.int32) * rng.integers(1, 5, (h, w))
+    np.testing.assert_array_equal(nonzero_flat(labels), np.flatnonzero(labels))
