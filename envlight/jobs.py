@@ -147,10 +147,17 @@ def output_folders(outdir: str | Path, paths: list[str] | tuple[str, ...]) -> di
 
 
 def _prepare_detection() -> None:
-    """Import what detection uses and build the CCT method's Planckian table."""
-    from envlight import cct, draw, effects, metadata, rig, sun  # noqa: F401
+    """Import what detection uses, build the CCT method's Planckian table, and run the
+    clipped-light estimate once on a tiny photo (its first call pays OpenCV's and LAPACK's
+    set-up, 15–40 ms, which would otherwise fall on the first real photo)."""
+    import numpy as np
+
+    from envlight import cct, draw, effects, metadata, recover, rig, sun  # noqa: F401
 
     cct.planckian_table()
+    tiny = np.full((32, 64, 3), 0.3, np.float32)
+    tiny[10:14, 20:26] = 1.0
+    recover.recover_clipped(tiny, (tiny[:, :, 0] >= 1.0).astype(np.float32))
 
 
 @functools.cache
