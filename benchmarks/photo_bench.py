@@ -231,7 +231,7 @@ def main() -> None:
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
     with tempfile.TemporaryDirectory() as tmp:
-        overrides = {key: value if key == "sun_colour" else float(value) for key, value in (item.split("=") for item in args.set if item)}
+        overrides = {key: float(value) for key, value in (item.split("=") for item in args.set if item)}
         rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides)
     report(rows, captures, methods, per_scene=args.per_scene)
     if args.csv:

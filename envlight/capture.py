@@ -78,9 +78,9 @@ def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()
     ``k = 2^ev · key / M(Y)``, ``M`` the arithmetic or geometric pixel mean of the Rec. 709
     luminance. Domain: ``(H, W, 3)`` finite radiance ≥ 0; range: ``k`` > 0, finite (1 for a
     black image)."""
-    from envlight.detect import luminance
+    from envlight.frame import LUMA_REC709
 
-    luma = luminance(np.asarray(radiance, dtype=np.float32)).astype(np.float64)
+    luma = (np.asarray(radiance, dtype=np.float32) @ LUMA_REC709.astype(np.float32)).astype(np.float64)
     mean = float(np.mean(luma)) if luma.size else 0.0
     if not (np.isfinite(mean) and mean > 0.0):
         return 1.0

@@ -652,12 +652,18 @@ def light_properties(
     return lights
 
 
+def estimates_clipped(params: DetectParams, clip_level: float | None) -> bool:
+    """Whether :func:`detect` estimates the energy of clipped lights: LDR input (a clip
+    level), ``params.recover`` "prior", not ``params.thesis``."""
+    return clip_level is not None and params.recover == "prior" and not params.thesis
+
+
 def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: float | None, clipped: np.ndarray | None,
                        recover: RecoverParams | None = None, valid: np.ndarray | None = None) -> RecoverResult | None:
     """The clipped-light estimate :func:`detect` applies (:func:`envlight.recover.recover_clipped`,
     in the image's units), or None where it does not apply: HDR input, ``params.thesis``,
     ``params.recover`` other than "prior". ``valid``: known pixels of a partial panorama."""
-    if clip_level is None or params.recover != "prior" or params.thesis:
+    if not estimates_clipped(params, clip_level):
         return None
     from dataclasses import replace as replace_field
 
@@ -707,10 +713,13 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
         clipped = at_clip_level(image, clip_level)
     if recovered is None:
         recovered = recover_for_detect(image, params, clip_level=clip_level, clipped=clipped, recover=recover, valid=valid)
-    if recovered is not None:
-        measured_luma = luminance(image)
-        image = recovered.image
     luma = luminance(image)
+    if recovered is not None:
+        measured_luma, image, luma = luma, recovered.image, luma.copy()
+        if valid is not None:  # an estimate made before the unknown area was zeroed
+            image = np.where(valid[:, :, None], image, np.float32(0.0))
+        changed = nonzero_flat(recovered.owner)  # the estimate changes only the pixels it owns
+        luma.reshape(-1)[changed] = luminance(image.reshape(-1, 3)[changed])
     scale = 255.0 if params.thesis else 1.0  # the thesis works on the 0–255 encoded scale
     g = contrast(luma * np.float32(scale), params.alpha, params.beta, params.saturate)
     n = normalise(g)
@@ -721,7 +730,7 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     if recovered is not None:
         from envlight.recover import annotate_lights
 
-        lights = annotate_lights(lights, candidates, recovered, measured_luma)
+        lights = annotate_lights(lights, candidates, recovered, measured_luma, luma)
     if clip_level is not None and params.recover == "clip-gain" and params.clip_gain > 1.0:
         lights = expand_clipped_lights(lights, luma, candidates, clip_level=clip_level, gain=params.clip_gain, surround=params.clip_surround)
     lights.sort(key=lambda light: (-light.irradiance_luminance, light.label))

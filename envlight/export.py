@@ -37,11 +37,8 @@ import numpy as np
 
 from envlight.ambient import SH_BAND_FACTORS, SH_CONSTANTS, sh_basis
 from envlight.errors import InputError, ParameterError, check_choice, check_range
-from envlight.frame import FRAME
-from envlight.frame import LUMA_REC709 as LUMA
+from envlight.frame import FRAME, LUMA_REC709
 from envlight.rig import round_sig
-
-#: Rec.709 luminance weights (thesis eq 4.1), as :func:`envlight.detect.luminance`.
 
 # --------------------------------------------------------------------------- frames
 
@@ -202,7 +199,7 @@ def yaw_pitch_deg(forward: Any) -> tuple[float, float]:
 
 def _photometric(irradiance: np.ndarray) -> float:
     """Rec.709 luminance of the irradiance (thesis eq 4.1): lux when the input is in nits."""
-    return float(LUMA @ irradiance)
+    return float(LUMA_REC709 @ irradiance)
 
 
 def _rgb(irradiance: np.ndarray) -> float:
@@ -298,7 +295,7 @@ def _vec(values: Any) -> list[float]:
 def _key_light(lights: list[dict[str, Any]]) -> dict[str, Any] | None:
     if not lights:
         return None
-    return max(lights, key=lambda light: float(LUMA @ np.maximum(np.asarray(light["irradiance"], float), 0.0)))
+    return max(lights, key=lambda light: float(LUMA_REC709 @ np.maximum(np.asarray(light["irradiance"], float), 0.0)))
 
 
 def _input_path(rig: dict[str, Any]) -> str | None:

@@ -196,8 +196,9 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: Any = None)
     def score(pixels: Any) -> Any:
         return _meanwhile(prepare_scoring, pixels, effects)
 
-    recovers = panorama.clip_level is not None and job.params.recover == "prior" and not job.params.thesis
-    scoring = None if recovers else score(panorama.pixels)
+    from envlight.detect import estimates_clipped
+
+    scoring = None if estimates_clipped(job.params, panorama.clip_level) else score(panorama.pixels)
     image, result, document, scoring = _detect_photo(panorama, job, metadata, scoring=scoring, score=score)
     return image, result, orient_lights(apply_effects(document, image, effects, rig=job.rig, scoring=scoring.result()))
 

@@ -257,9 +257,10 @@ class Prior:
 
 
 #: Shipped prior. Provenance: ``benchmarks/clip_prior_fit.py`` on the 28 real scenes
-#: (fixtures/corpus + ../shared/corpus-train) × the 8 captures of envlight.capture.CAPTURES,
-#: blobs holding ≥ 1 % of their scene's true energy, energy-weighted least squares;
-#: ``sigma``: the leave-one-scene-out RMS log error of the same fit.
+#: (fixtures/corpus + ../shared/corpus-train) × the 8 captures of envlight.capture.CAPTURES:
+#: least squares over the blobs holding ≥ :data:`MIN_MEASURED_SHARE` of their photo's
+#: measured energy (those it is applied to), each weighted by its share of the scene's true
+#: energy; ``sigma``: the leave-one-scene-out RMS log error on the blobs holding ≥ 1 % of it.
 PRIOR = Prior(
     members=(("log-gain", (-2.687, 1.32, -0.191, 0.3738, 0.136, -0.2717, -0.8054, -1.439)),),
     sigma=1.36,
@@ -268,8 +269,6 @@ PRIOR = Prior(
 
 METHODS = ("prior", "none")
 PRIOR_TARGETS = ("log-gain", "logit-share")
-#: The colour of a sun's added energy: its blob's mean colour, or neutral (equal RGB).
-SUN_COLOURS = ("blob", "neutral")
 
 
 @dataclass(frozen=True)
@@ -294,10 +293,6 @@ class RecoverParams:
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
-    sun_colour: the colour of a sun's added energy (:data:`SUN_COLOURS`): "blob", its blob's
-        mean colour (right for a low sun's orange glow, too blue for a high sun in a clipped
-        blue sky), or "neutral", equal RGB of its luminance (docs/accuracy.md: neither is
-        better held out).
     sun_disc_radius_deg: the share of a sun's excess put into its disc is
         ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
         compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
@@ -317,8 +312,6 @@ class RecoverParams:
     sun_min_falloff: float = 0.1
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
-    sun_sky_gain: float = 0.0
-    sun_colour: str = "blob"
     max_blobs: int = 32
     work_width: int = 1024
 
@@ -332,8 +325,6 @@ class RecoverParams:
         check_range("sun_min_elevation_deg", self.sun_min_elevation_deg, -90.0, 90.0)
         check_range("sun_min_share", self.sun_min_share, 0.0, 1.0)
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
-        check_range("sun_sky_gain", self.sun_sky_gain, 0.0, 1e6)
-        check_choice("sun_colour", self.sun_colour, SUN_COLOURS)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
@@ -347,14 +338,13 @@ class RecoverParams:
 @dataclass(frozen=True)
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
-    ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution;
-    ``cues`` what it used."""
+    ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution (the
+    cues it used are ``blob.cues``)."""
 
     blob: Blob
     kind: str
     gain: float
     irradiance_range: tuple[float, float]
-    cues: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -442,17 +432,16 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
-        share = _disc_share(blob, gain, params) if kind == "sun" else 0.0
+        share = _disc_share(blob, params) if kind == "sun" else 0.0
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
             core_rows, core_cols = _core_disc(sun_centre(blob), params.sun_core_deg, h, w)
             core_omega = float(np.sum(omega_rows[core_rows]))
-            colour = measured_rgb[i] if params.sun_colour == "blob" else np.full(3, measured[i])  # neutral: the luminance in equal RGB
-            out[core_rows, core_cols] += (share * (gain - 1.0) * colour / max(core_omega, 1e-300)).astype(np.float32)
+            out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
-        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)), cues=dict(blob.cues)))
+        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain))))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
@@ -481,14 +470,10 @@ def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], cl
     return [(rows[order[bounds[i]:bounds[i + 1]]], cols[order[bounds[i]:bounds[i + 1]]]) for i in range(1, len(blobs) + 1)]
 
 
-def _disc_share(blob: Blob, gain: float, params: RecoverParams) -> float:
-    """The share of a sun blob's added energy that goes into its disc: with
-    ``sun_sky_gain`` k > 0, what the blob's sky cannot hold — its pixels at most k × the clip
-    level — ``max(0, (g − k) / (g − 1))``; else ``min(1, (sun_disc_radius_deg / r)²)``."""
-    compact = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2)
-    if params.sun_sky_gain > 0.0 and gain > 1.0:
-        return max(compact, (gain - params.sun_sky_gain) / (gain - 1.0))
-    return compact
+def _disc_share(blob: Blob, params: RecoverParams) -> float:
+    """The share of a sun blob's added energy that goes into its disc,
+    ``min(1, (sun_disc_radius_deg / r)²)``."""
+    return min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2)
 
 
 def sun_centre(blob: Blob) -> tuple[float, float, float]:
@@ -513,18 +498,16 @@ def _core_disc(direction: tuple[float, float, float], radius_deg: float, height:
     return np.array([min(int(v), height - 1)]), np.array([min(int(u), width - 1)])
 
 
-def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray) -> list[Light]:
+def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
     """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
     in luminance (low: ``Σ Y Ω`` of the photo's own pixels, the clipped measure — for a sun's
     light, its whole blob's, at most the estimate; high: low plus the added energy scaled to
-    the estimate's upper bound), the dominant estimate's
-    ``cues`` (its gain among them) and ``kind`` "sun" for a recognised sun's light; a light
-    with clipped pixels that no estimate reached gets ``irradiance_range`` ``(E, None)``, a
-    lower bound only. ``measured_luma``: ``(H, W)`` luminance of the image before recovery."""
+    the estimate's upper bound), the dominant estimate's ``cues`` (its gain among them) and
+    ``kind`` "sun" for a recognised sun's light; a light with clipped pixels that no estimate
+    reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
+    ``luma``: ``(H, W)`` luminance of the image before and after the estimate."""
     from dataclasses import replace
-
-    from envlight.detect import luminance
 
     h, w = labels.shape
     omega_rows = row_solid_angles(h, w)
@@ -532,7 +515,7 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     lit = nonzero_flat(labels)  # sums over the lights' and the estimates' own pixels only
     low = np.bincount(labels.ravel()[lit], weights=measured_luma.ravel()[lit] * omega_rows[lit // w], minlength=count + 1)
     changed = nonzero_flat(recovered.owner)
-    added = (luminance(recovered.image.reshape(-1, 3)[changed]).astype(np.float64) - measured_luma.ravel()[changed]) * omega_rows[changed // w]
+    added = (luma.ravel()[changed].astype(np.float64) - measured_luma.ravel()[changed]) * omega_rows[changed // w]
     owners = len(recovered.estimates) + 1
     share = np.bincount(labels.ravel()[changed] * owners + recovered.owner.ravel()[changed], weights=added,
                         minlength=(count + 1) * owners).reshape(count + 1, owners)
@@ -551,8 +534,6 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         low_e, high_e = estimate.irradiance_range
         spread = (high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300) if estimate.gain > 1.0 else 1.0
         high = measured + (value - measured) * max(spread, 1.0)
-        cues = {name: round(value, 4) for name, value in estimate.cues.items()}
-        cues["gain"] = round(estimate.gain, 4)
         out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
-                           irradiance_range=(measured, high), cues=cues))
+                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain}))
     return out
