@@ -1,6 +1,9 @@
 """Diffuse-irradiance error of the detected rig on the 8 corpus panoramas (docs/detect.md).
 
-Run: ``python benchmarks/detect_accuracy.py``
+Run: ``python benchmarks/detect_accuracy.py [--holdout blobs.npz]`` — with ``--holdout`` the
+phone rig of each scene uses the clipped-light prior fitted on the other scenes
+(``benchmarks/photo_bench.py``'s blob collection); without, the shipped prior, fitted on
+scenes that include these 8.
 
 For each scene: the scale-invariant relative RMSE of the irradiance over 1000 Fibonacci
 normals (``envlight.evaluate``), rig vs brute-force integration of the original HDR, for
@@ -8,8 +11,8 @@ normals (``envlight.evaluate``), rig vs brute-force integration of the original 
 * ``sh-only``: order-2 SH of the whole panorama, no lights;
 * ``thesis``:  ``--thesis`` settings on the HDR (one round, no growth, large regions to SH);
 * ``rig``:     the default detection (``DetectJob()``, ``--rig adaptive``);
-* ``phone``:   the same on a simulated phone photo (auto-exposed to a solid-angle mean
-  luminance of 0.18, clipped at 1, sRGB, 8-bit JPEG quality 90), and its SH-only score.
+* ``phone``:   the same on a simulated phone photo (:mod:`envlight.capture`, mean metering,
+  JPEG quality 90), and the SH-only score of the photo as it is.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from envlight import io  # noqa: E402
 from envlight.capture import CaptureParams, photograph  # noqa: E402
@@ -40,6 +44,14 @@ def phone_photo(radiance: np.ndarray, path: Path) -> Path:
 
 
 def main() -> None:
+    import argparse
+
+    from photo_bench import held_out_recover, load_blobs
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="the phone rigs with the prior fitted on the other scenes")
+    args = parser.parse_args()
+    blobs = load_blobs(args.holdout) if args.holdout else None
     normals = fibonacci_normals(1000)
     thesis_hdr = DetectParams(rounds=1, grow=0.9, large="ambient")  # thesis stages, on linear HDR values
     rows = []
@@ -58,7 +70,7 @@ def main() -> None:
             full = error(hdr, DetectJob(rig="full"))
             rig = error(hdr, DetectJob())
             phone_sh = error(phone, DetectJob(params=DetectParams(max_lights=0, recover="none")))[0]
-            phone_rig = error(phone, DetectJob())
+            phone_rig = error(phone, DetectJob(recover=held_out_recover(blobs, name)))
             rows.append((name, sh_only, thesis, full, rig, phone_sh, phone_rig))
     print("| scene | SH only | thesis stages (lights) | full rig (lights) | adaptive rig (lights) | phone: SH only | phone: rig (lights) |")
     print("|---|---|---|---|---|---|---|")

@@ -27,6 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from envlight import io  # noqa: E402
 from envlight.effects import EffectsParams, apply_effects  # noqa: E402
@@ -46,11 +47,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-sweep", action="store_true", help="skip the threshold sweep")
     parser.add_argument("--phone", action="store_true", help="only the simulated phone-photo table")
+    parser.add_argument("--phone-holdout", type=Path, metavar="BLOBS_NPZ", help="with --phone: each scene's clipped-light prior fitted on the other scenes")
     parser.add_argument("--holdout", action="store_true", help="only both rigs scored on 2000 normals with the truth at 1024 columns")
     parser.add_argument("--next", type=float, metavar="STEP", help="only the cost of one light fewer than the adaptive rig at max_step_increase=STEP")
     args = parser.parse_args()
     if args.phone:
-        phone_table()
+        phone_table(args.phone_holdout)
         return
     scenes = []
     for name in NAMES:
@@ -250,12 +252,18 @@ def next_step_table(scenes: list, step: float) -> None:
           f"room for a rise of {1.1 * e_full - e_adaptive:+.4f} within 10 % | | | |")
 
 
-def phone_table() -> None:
+def phone_table(blobs_npz: Path | None = None) -> None:
     """Both rigs from a simulated single phone photo (:mod:`envlight.capture`, mean
-    metering, JPEG q90), scored against the HDR."""
+    metering, JPEG q90), scored against the HDR; the adaptive rig decided on the estimated
+    radiance detection measured, as ``envlight detect`` decides it. With ``blobs_npz``
+    (photo_bench's blob collection) each scene's clipped-light prior is fitted on the others."""
     import tempfile
 
+    from photo_bench import held_out_recover, load_blobs
+
     from envlight.capture import CaptureParams, photograph
+
+    blobs = load_blobs(blobs_npz) if blobs_npz else None
 
     print("| scene (phone photo) | lights full | lights adaptive | diffuse err full | diffuse err adaptive | shadows | key share | key radius ° | key r_eff ° |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -267,8 +275,9 @@ def phone_table() -> None:
             path = Path(tmp) / f"{name}.png"
             io.write_image(path, photograph(hdr.pixels, CaptureParams("mean")))
             photo = io.read_panorama(path)
-            _, _, full = detect_panorama(photo, DetectJob(rig="full", images=False, read_metadata=False))
-            adaptive = apply_effects(full, photo.pixels)
+            radiance, _, full = detect_panorama(photo, DetectJob(rig="full", images=False, read_metadata=False,
+                                                                 recover=held_out_recover(blobs, name)))
+            adaptive = apply_effects(full, radiance)
             totals[0] += len(full["lights"])
             totals[1] += len(adaptive["lights"])
             shadows = adaptive["effects"]["shadows"]

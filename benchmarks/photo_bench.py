@@ -81,6 +81,13 @@ def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-
     return fit(blobs, exclude=exclude, target=target)
 
 
+def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str) -> RecoverParams | None:
+    """The estimate's parameters for ``scene`` with the prior fitted on the other scenes'
+    blobs, or None (the shipped prior) without a blob collection — for every benchmark that
+    detects phone photos of the 28 scenes (``--holdout``)."""
+    return None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=scene))
+
+
 def scene_paths() -> dict[str, Path]:
     """The 28 scenes by name: the repository's corpus, then ../shared/corpus-train if present."""
     paths = {p.stem: p for p in sorted(CORPUS.glob("*.exr"))}
@@ -114,7 +121,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         reference: TruthReference = prepare_truth(truth, EvalParams())
         recover = RecoverParams(shrink=shrink, **(overrides or {}))
         if blobs is not None:
-            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target))
+            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target))  # held_out_recover, with trials
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"

@@ -32,6 +32,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from envlight import io  # noqa: E402
 from envlight.capture import CaptureParams, photograph  # noqa: E402
@@ -105,7 +106,7 @@ def sky_dhi(image: np.ndarray, exclude: np.ndarray) -> float:
     return float(np.einsum("hwc,hw->c", image.astype(np.float64), weight) @ LUMA_REC709)
 
 
-def scenes(out: Path, rig: str = "adaptive") -> None:
+def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
     normals = fibonacci_normals(512)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -120,8 +121,11 @@ def scenes(out: Path, rig: str = "adaptive") -> None:
         heading = (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
         path = out / f"{name}.jpg"
         write_tagged_jpeg(path, phone_photo(hdr), when, heading)
-        with_meta = detect_file(path, None, DetectJob(rig=rig)).document
-        without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False)).document
+        from photo_bench import held_out_recover
+
+        recover = held_out_recover(blobs, name)
+        with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover)).document
+        without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False, recover=recover)).document
         suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
         e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)
         e_without = relative_rmse(rig_irradiance(without, normals), truth)
@@ -138,8 +142,10 @@ def scenes(out: Path, rig: str = "adaptive") -> None:
                 compass_error=(sun["compass_azimuth_deg"] - position.azimuth_deg + 180.0) % 360.0 - 180.0,
                 raw_ratio=float(np.dot(measured, LUMA_REC709)) / sky_y,
                 model_ratio=float(np.dot(sun["irradiance"], LUMA_REC709)) / sky_y,
-                detected_angle=float(angular_distance_deg(np.asarray(with_meta["sun"]["detected_direction"]), np.asarray(true_sun.direction))),
-                source=sun.get("irradiance_source"),
+                # the region the prediction matched (or, when it matched none, the image's own sun)
+                detected_angle=float(angular_distance_deg(np.asarray(with_meta["sun"].get("detected_direction", sun["direction"])),
+                                                          np.asarray(true_sun.direction))),
+                source=sun.get("irradiance_source"), status=with_meta["sun"].get("status"),
             )
         rows.append(record)
         print(record, flush=True)
@@ -240,12 +246,16 @@ def main() -> None:
     parser.add_argument("--pvlib", help="a folder containing pvlib/spa.py (e.g. an unpacked pvlib wheel)")
     parser.add_argument("--rig", default="adaptive", choices=["adaptive", "full"], help="envlight detect --rig")
     parser.add_argument("--brackets", action="store_true", help="only the tagged −8…+2 EV brackets merged by envlight hdr")
+    parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
+                        help="photos detected with the clipped-light prior fitted on the other scenes (photo_bench's blob collection)")
     args = parser.parse_args()
     print(f"rig: {args.rig}")
     if args.brackets:
         brackets(Path(args.out), args.rig)
         return
-    scenes(Path(args.out), args.rig)
+    from photo_bench import load_blobs
+
+    scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None)
     if args.pvlib:
         against_spa(args.pvlib)
 
