@@ -695,7 +695,8 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     (None = defaults): an LDR image's clipped blobs get their estimated energy before the
     regions are found (:func:`recover_for_detect`), and the lights holding them say so
     (``irradiance_source`` "estimated", ``irradiance_range``, ``cues``, ``kind`` "sun");
-    ``recovered``: that estimate already made for this ``image`` (not made again).
+    ``recovered``: that estimate already made for this ``image`` (not made again; made
+    before ``valid`` zeroes the unknown area, which is zeroed in it too).
 
     Lights are ranked by irradiance (largest first); the ambient SH are of the radiance with
     the kept lights' pixels removed, so lights + SH count every pixel exactly once.
