@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -77,6 +78,7 @@ def make_inputs(folder: Path) -> dict[str, list[Path]]:
     sys.path.insert(0, str(ROOT / "tests"))
     from test_metadata import gpano_xmp, write_jpeg
 
+    sys.path.insert(0, str(ROOT))
     from envlight import io
     from envlight.capture import CaptureParams, photograph
     from envlight.hdr import simulate_bracket
@@ -159,7 +161,8 @@ def main() -> int:
         (out / "cube" / "faces").mkdir(parents=True, exist_ok=True)
         for d in ("hdr", "export", "eval", "preview"):
             (out / d).mkdir(parents=True, exist_ok=True)
-        done = subprocess.run([*ENVLIGHT, *cmd], cwd=out, capture_output=True, text=True)
+        env = os.environ | {"PYTHONPATH": str(ROOT)}  # this checkout's envlight, whatever is installed
+        done = subprocess.run([*ENVLIGHT, *cmd], cwd=out, capture_output=True, text=True, env=env)
         if done.returncode:
             failures += 1
         (out / "exit_codes.txt").open("a").write(f"{done.returncode} {' '.join(cmd[:2])}\n".replace(str(out), "<out>"))
