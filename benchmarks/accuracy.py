@@ -198,7 +198,7 @@ def run_file(path: Path, row: Row, outdir: Path) -> tuple[Any, float, float]:
 
         output: Any = equirect_to_cube(io.read_panorama(path).pixels, row.cubemap)
     else:
-        output = detect_file(path, outdir, row.job).document
+        output = detect_file(path, outdir / path.stem, row.job).document
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     return (row.transform(output) if row.transform else output), wall, cpu
 

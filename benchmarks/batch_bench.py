@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 from envlight import batch, io  # noqa: E402
 from envlight.capture import CaptureParams, photograph  # noqa: E402
-from envlight.jobs import DetectJob  # noqa: E402
+from envlight.jobs import DetectJob, DetectWork  # noqa: E402
 
 WORK = ROOT / "benchmarks" / "_work"
 CORPUS = ROOT / "fixtures" / "corpus"
@@ -90,7 +90,7 @@ def main() -> None:
     source = build_inputs(args.jpeg_width)
     tasks_for = lambda out: batch.discover([str(source)], out, recursive=True)  # noqa: E731
     n = len(tasks_for(WORK / "x"))
-    work = RssWork(batch.DetectWork(DetectJob()))
+    work = RssWork(DetectWork(DetectJob()))
     peak_rss: dict[str, float] = {}
     rows: list[tuple[str, float, float]] = []
     reference: dict[str, bytes] | None = None

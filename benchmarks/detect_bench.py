@@ -293,7 +293,8 @@ def part_decode(folder: Path, widths: tuple[int, ...] = (8192, 5760)) -> list[st
     from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, score, upscale
 
     from envlight.evaluate import prepare_truth
-    from envlight.jobs import DetectJob, decode_reduction, detect_file
+    from envlight.jobs import DetectJob, detect_file
+    from envlight.jobs.photo import decode_reduction
 
     lines = [
         "| scene | width | reduce | irr. RMSE (s.-i.) full decode → reduced | key light ° | lights | largest direction change of a light |",

@@ -1,7 +1,8 @@
 """Many inputs, one machine or a cluster: discovery, output folders, parallel mapping, summary.
 
 A batch is a list of :class:`Task` s (input path → its own output folder) and a picklable
-per-file ``work`` callable (:class:`DetectWork` wraps :func:`envlight.jobs.detect_file`).
+per-file ``work`` callable (``work(path, folder) -> (document, artefacts)``: the
+:class:`envlight.jobs.DetectWork` or :class:`~envlight.jobs.CubemapWork` of a command).
 :func:`run_batch` maps ``work`` over the tasks in this process (``jobs=1``), in a pool of
 worker processes (``jobs=N``) or on a Dask cluster (``client=``), and turns every outcome —
 success, failure, skip — into one summary :func:`record`. The work is the same function
@@ -26,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from envlight import io
-from envlight.errors import INTERNAL_ERROR_EXIT_CODE, EnvlightError, ParameterError
+from envlight.errors import ParameterError, describe_failure
 
 #: Files a pool worker processes before it is replaced (bounds fragmentation growth).
 MAX_TASKS_PER_CHILD = 32
@@ -58,8 +59,7 @@ def discover(items: Sequence[str], outdir: str | os.PathLike[str], *, pattern: s
     given folder, gets ``OUTDIR/<stem>``; a file in a sub-folder mirrors its relative path,
     ``DIR/a/b/x.jpg`` → ``OUTDIR/a/b/x``. Folders never collide: a clash (``x.jpg`` and
     ``x.exr``, or the same name in two given folders) falls back to ``<name>``
-    (``x.exr``), then ``<stem>-2``, ``-3``… in order (as :func:`envlight.jobs.output_folders`).
-    The same file reached twice is one task.
+    (``x.exr``), then ``<stem>-2``, ``-3``… in order. The same file reached twice is one task.
     """
     entries: list[tuple[str, Path]] = []  # (path, relative parent under OUTDIR)
     own = Path(outdir).resolve()
@@ -96,32 +96,6 @@ def discover(items: Sequence[str], outdir: str | os.PathLike[str], *, pattern: s
 
 
 # --------------------------------------------------------------------------- per-file work
-
-
-@dataclass(frozen=True)
-class DetectWork:
-    """``envlight detect`` for one file: picklable, so pools and Dask workers can run it."""
-
-    job: Any  # envlight.jobs.DetectJob
-
-    def __call__(self, path: str, folder: str) -> tuple[dict[str, Any], tuple[str, ...]]:
-        from envlight.jobs import detect_file
-
-        result = detect_file(path, Path(folder).parent, self.job, folder=Path(folder))
-        return result.document, result.artefacts
-
-
-def failure(exc: BaseException, path: str) -> tuple[str, int, bool]:
-    """(one-line message naming ``path``, exit code, internal?) for an exception, as the
-    CLI reports it (:func:`envlight.cli.report_failure`)."""
-    message = " ".join(str(exc).split()) or type(exc).__name__
-    if path not in message:
-        message = f"{path}: {message}"
-    if isinstance(exc, EnvlightError):
-        return message, exc.exit_code, False
-    if isinstance(exc, MemoryError):
-        return message, 1, False
-    return f"{type(exc).__name__}: {message}", INTERNAL_ERROR_EXIT_CODE, True
 
 
 def done_marker(work: Any) -> str:
@@ -180,7 +154,7 @@ def run_task(work: Callable[[str, str], tuple[dict[str, Any], tuple[str, ...]]],
     try:
         document, _ = work(task.path, task.folder)
     except Exception as exc:
-        message, code, internal = failure(exc, task.path)
+        message, code, internal = describe_failure(exc, task.path)
         return record(task, "error", time.perf_counter() - start, error=message, exit_code=code, internal=internal,
                       trace="".join(traceback.format_exception(exc)), marker=marker)
     return record(task, "ok", time.perf_counter() - start, document, marker=marker)
@@ -279,7 +253,7 @@ def _dask(work: Any, tasks: Sequence[Task], skip_existing: bool, client: Any) ->
             try:
                 yield future.result()
             except Exception as exc:  # the worker died (KilledWorker), or the task could not run
-                message, code, internal = failure(exc, task.path)
+                message, code, internal = describe_failure(exc, task.path)
                 yield record(task, "error", 0.0, error=message, exit_code=code, internal=internal, marker=done_marker(work))
     finally:
         client.cancel(futures)

@@ -48,6 +48,26 @@ class OutputError(EnvlightError, OSError):
 INTERNAL_ERROR_EXIT_CODE = 4
 
 
+def describe_failure(exc: BaseException, path: object = None) -> tuple[str, int, bool]:
+    """How a failure is reported: ``(one-line message, exit code, internal?)``.
+
+    The message is the exception's text on one line, prefixed by ``path`` unless it already
+    names it. An :class:`EnvlightError` exits with its ``exit_code``; a MemoryError with 1
+    (the input was too large for this machine); anything else is a bug: exit code
+    :data:`INTERNAL_ERROR_EXIT_CODE`, the message prefixed by the exception's type. The
+    command line prints ``envlight: error: MESSAGE`` (``internal error:`` for a bug); a
+    batch's summary records the same message and code.
+    """
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    if path is not None and str(path) not in message:
+        message = f"{path}: {message}"
+    if isinstance(exc, EnvlightError):
+        return message, exc.exit_code, False
+    if isinstance(exc, MemoryError):
+        return message, 1, False
+    return f"{type(exc).__name__}: {message}", INTERNAL_ERROR_EXIT_CODE, True
+
+
 def check_choice(name: str, value: str, allowed: object) -> str:
     """Return ``value`` if it is one of ``allowed`` (an iterable of str), else raise.
 

@@ -1,12 +1,17 @@
 """Upper bounds of every size and count a user can ask for (docs/robustness.md#limits).
 
-Constants only (no imports), so the command line can use them at start-up. A value past
+Constants and :class:`InputLimits` (no imports beyond the standard library), so the command
+line can use them at start-up. A value past
 its bound is a parameter error (exit 2) before any input is read. The memory each costs
 at its bound is measured in docs/robustness.md; ``--max-pixels`` bounds what an *input*
 can make envlight allocate (the decoded image, a GPano canvas, a cube map of its size).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+
+from envlight import DEFAULT_MAX_PIXELS
 
 #: Largest ``--max-pixels`` (65536 × 65536): the limit itself needs a limit.
 MAX_MAX_PIXELS = 1 << 32
@@ -56,3 +61,18 @@ MAX_EXPORT_SCALE = 1e12
 #: as ``io.FLOAT_CEILING`` for pixels. Sums of squares of such values stay finite in
 #: float64, and times ``MAX_EXPORT_SCALE`` they stay finite.
 RIG_VALUE_CEILING = 1e30
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """What an input may be: ``allow_aspect`` accepts images that are not 2:1; ``max_pixels``
+    refuses images with more pixels (checked from the header, before decoding), within
+    [1, :data:`MAX_MAX_PIXELS`]. Every command's job carries one (``--allow-aspect``,
+    ``--max-pixels``)."""
+
+    allow_aspect: bool = False
+    max_pixels: int = DEFAULT_MAX_PIXELS
+
+    def read_options(self) -> dict[str, bool | int]:
+        """As the keyword arguments of :func:`envlight.io.read_panorama`."""
+        return {"allow_aspect": self.allow_aspect, "max_pixels": self.max_pixels}

@@ -13,7 +13,7 @@ import pytest
 
 from envlight import batch, io
 from envlight.cli.batching import Progress
-from envlight.jobs import DetectJob
+from envlight.jobs import DetectJob, DetectWork
 from tests.clitools import run_cli as _run
 from tests.synthetic import SyntheticLight, render_lights
 
@@ -74,7 +74,7 @@ def test_discover_same_stem_and_duplicates(tmp_path):
 
 
 def test_pool_and_serial_give_identical_artefacts_and_records(photo_tree, tmp_path):
-    work = batch.DetectWork(DetectJob(images=False))
+    work = DetectWork(DetectJob(images=False))
     results = {}
     for jobs in (1, 2):
         out = tmp_path / f"out{jobs}"
@@ -94,7 +94,7 @@ def test_pool_and_serial_give_identical_artefacts_and_records(photo_tree, tmp_pa
 
 
 def test_skip_existing_resumes_only_missing_inputs(photo_tree, tmp_path):
-    work = batch.DetectWork(DetectJob(images=False))
+    work = DetectWork(DetectJob(images=False))
     out = tmp_path / "out"
     tasks = batch.discover([str(photo_tree)], out, recursive=True)
     first = batch.run_batch(tasks, work)
@@ -127,7 +127,7 @@ def test_run_task_never_raises_on_a_bug():
 
 def test_dask_local_cluster_matches_serial(photo_tree, tmp_path):
     distributed = pytest.importorskip("distributed")
-    work = batch.DetectWork(DetectJob(images=False))
+    work = DetectWork(DetectJob(images=False))
     serial_out = tmp_path / "serial"
     serial = batch.run_batch(batch.discover([str(photo_tree)], serial_out, recursive=True), work)
     dask_out = tmp_path / "dask"

@@ -202,7 +202,8 @@ def test_tiny_crop_in_a_huge_canvas_is_analysed_at_a_bounded_size(tmp_path: Path
     canvas took 10 GB and 31 s. It is now at most CANVAS_FACTOR × the stored pixels (or
     2048x1024): the traced peak (214 MB measured) stays far below the 2 GB that the full
     canvas's four float32 planes alone would take."""
-    from envlight.jobs import CANVAS_FACTOR, DEFAULT_ANALYSIS_WIDTH, canvas_width, quality_job
+    from envlight.jobs import DEFAULT_ANALYSIS_WIDTH, quality_job
+    from envlight.jobs.photo import CANVAS_FACTOR, canvas_width
 
     path = write_jpeg(tmp_path / "tiny_crop.jpg", scene(64, 128), xmp=_gpano_crop(16000, 8000, 128, 64, left=500, top=3000))
     tracemalloc.start()
@@ -239,7 +240,7 @@ def test_cube_map_thread_failure_is_reported_once_by_the_caller(tmp_path: Path, 
     """The head-start thread swallows its failure (pytest would report an unhandled thread
     exception as an error here); the main thread's own call raises it, once."""
     import envlight.cubemap as cubemap
-    from envlight.cli.cubemap import read_prepared
+    from envlight.jobs import cube
 
     calls = []
 
@@ -247,9 +248,9 @@ def test_cube_map_thread_failure_is_reported_once_by_the_caller(tmp_path: Path, 
         calls.append(args)
         raise MemoryError("Unable to allocate 288. GiB")
 
-    monkeypatch.setattr(cubemap, "prepare", failing)
+    monkeypatch.setattr(cube, "prepare", failing)
     path = write_jpeg(tmp_path / "pano.jpg", scene())
-    panorama = read_prepared(str(path), cubemap.CubemapParams(face_size=16), allow_aspect=False, max_pixels=io.DEFAULT_MAX_PIXELS)
+    panorama = cube.read_prepared(str(path), cubemap.CubemapParams(face_size=16))
     assert panorama.width == 64 and len(calls) == 1
 
 
@@ -470,16 +471,16 @@ def test_xmp_with_an_unknown_encoding_is_a_warning() -> None:
 def test_batch_unexpected_exception_is_that_inputs_line(tmp_path: Path, capsys, monkeypatch) -> None:
     """One input's unexpected exception (a bug) is its own failure line; the others are
     still written; the exit code is the largest kind: 4 beats a bad input's 1."""
-    import envlight.jobs as jobs
+    from envlight.jobs import photo
 
-    real = jobs.detect_panorama
+    real = photo.detect_photo
 
-    def buggy(panorama, job, metadata=None):
+    def buggy(panorama, job, metadata=None, **kwargs):
         if "boom" in panorama.path:
             raise RuntimeError("simulated bug")
-        return real(panorama, job, metadata)
+        return real(panorama, job, metadata, **kwargs)
 
-    monkeypatch.setattr(jobs, "detect_panorama", buggy)
+    monkeypatch.setattr(photo, "detect_photo", buggy)
     good = write_jpeg(tmp_path / "good.jpg", scene())
     boom = write_jpeg(tmp_path / "boom.jpg", scene())
     bad = tmp_path / "bad.jpg"

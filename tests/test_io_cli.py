@@ -158,7 +158,7 @@ def test_overlay_drawn_on_the_early_display_image_is_the_direct_one(tmp_path, pa
     from envlight.jobs import DetectJob, detect_file, detect_panorama, read_for_detect
 
     job = DetectJob(yaw_deg=yaw, read_metadata=False)
-    detect_file(pano_file, tmp_path / "out", job)
+    detect_file(pano_file, tmp_path / "out" / "pano", job)
     panorama, metadata = read_for_detect(pano_file, job)
     image, _, document = detect_panorama(panorama, job, metadata)
     size = (document["input"]["width"], document["input"]["height"])
@@ -322,13 +322,14 @@ def test_cli_runs_numpy_with_one_blas_thread_unless_told(preset, expected):
 
 
 def test_detection_preparation_runs_once_and_builds_the_cct_table():
-    from envlight import cct, jobs
+    from envlight import cct
+    from envlight.jobs import photo
 
-    started = jobs.prepare_detection()
-    assert jobs.prepare_detection() is started
+    started = photo.prepare_detection()
+    assert photo.prepare_detection() is started
     assert started.result(timeout=60) is None  # finished, and raised nothing
     cct.planckian_table.cache_clear()
-    jobs._prepare_detection()
+    photo._prepare_detection()
     assert cct.planckian_table.cache_info().currsize == 1
 
 

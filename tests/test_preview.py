@@ -193,11 +193,11 @@ def test_cli_detect_rig_full_and_adaptive(tmp_path, capsys):
         assert document["effects"]["rig"] == rig and document["params"]["rig"] == rig
         counts[rig] = len(document["lights"])
     assert counts == {"full": 2, "adaptive": 1}
-    from envlight.cli.detect import build_job
+    from envlight.jobs import detect_job
 
     base = {"analysis_width": 2048, "allow_aspect": False, "max_pixels": 10**9}
-    assert build_job(base).rig == "adaptive"
-    assert build_job(base | {"thesis": True}).rig == "full"  # --thesis reproduces the thesis: every light
-    assert build_job(base | {"thesis": True, "rig": "adaptive"}).rig == "adaptive"
+    assert detect_job(base).rig == "adaptive"
+    assert detect_job(base | {"thesis": True}).rig == "full"  # --thesis reproduces the thesis: every light
+    assert detect_job(base | {"thesis": True, "rig": "adaptive"}).rig == "adaptive"
     code, _, err = _run(["detect", str(pano), "-o", str(tmp_path / "x"), "--rig", "some"], capsys)
     assert code == 2

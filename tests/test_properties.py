@@ -25,6 +25,7 @@ from envlight import ambient, cct, detect, evaluate, frame, io, transfer
 from envlight.detect import DetectParams
 from envlight.errors import EnvlightError, ParameterError
 from envlight.jobs import DetectJob, detect_file, detect_panorama
+from envlight.limits import InputLimits
 
 #: ENVLIGHT_HYPOTHESIS_SCALE=10 runs ten times the examples (a deeper search, not for CI).
 SCALE = float(os.environ.get("ENVLIGHT_HYPOTHESIS_SCALE", "1"))
@@ -84,8 +85,8 @@ def _detect_raw(raw: np.ndarray, suffix: str, params: DetectParams, *, keep_stag
     folder = Path(tempfile.mkdtemp(prefix="envlight-prop-"))
     source = folder / f"pano{suffix}"
     write_raw(source, raw)
-    job = DetectJob(params=params, allow_aspect=True, keep_stages=keep_stages)
-    result = detect_file(source, folder / "out", job)
+    job = DetectJob(params=params, limits=InputLimits(allow_aspect=True), keep_stages=keep_stages)
+    result = detect_file(source, folder / "out" / source.stem, job)
     return result.document, folder
 
 
@@ -150,7 +151,7 @@ def test_same_input_gives_byte_identical_lights_json(kind, seed, params):
 
 def _lights_and_ambient(image: np.ndarray, params: DetectParams) -> tuple[list, detect.Ambient]:
     pano = io.Panorama(image, "x.exr", "hdr", True, 32, None, 0, 0)
-    _, result, _ = detect_panorama(pano, DetectJob(params=params, allow_aspect=True))
+    _, result, _ = detect_panorama(pano, DetectJob(params=params, limits=InputLimits(allow_aspect=True)))
     return list(result.lights), result.ambient
 
 
@@ -264,7 +265,7 @@ def test_corrupted_files_fail_only_with_envlight_errors(suffix, op, where, data)
     path = folder / f"fuzz{suffix}"
     path.write_bytes(bytes(blob))
     try:
-        doc = detect_file(path, None, DetectJob(allow_aspect=True)).document
+        doc = detect_file(path, None, DetectJob(limits=InputLimits(allow_aspect=True))).document
     except EnvlightError as exc:
         assert str(path) in str(exc) and "\n" not in str(exc)
         return

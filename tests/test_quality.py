@@ -9,7 +9,8 @@ import pytest
 
 from envlight import io
 from envlight.errors import ParameterError
-from envlight.jobs import DEFAULT_ANALYSIS_WIDTH, QUALITY_PRESETS, DetectJob, decode_reduction, quality_job
+from envlight.jobs import DEFAULT_ANALYSIS_WIDTH, QUALITY_PRESETS, DetectJob, quality_job
+from envlight.jobs.photo import decode_reduction
 
 
 def jpeg(path, codes: np.ndarray, quality: int = 100):

@@ -21,6 +21,7 @@ from envlight.detect import DetectParams
 from envlight.errors import ImageShapeError
 from envlight.frame import pixel_to_direction, row_solid_angles
 from envlight.jobs import DetectJob, detect_file, detect_panorama
+from envlight.limits import InputLimits
 
 #: Y0 = 0.282095 integrated over the sphere: c0 of a constant radiance L is L·0.282095·4π.
 C0_PER_UNIT_RADIANCE = 0.282095 * 4.0 * math.pi
@@ -29,7 +30,7 @@ C0_PER_UNIT_RADIANCE = 0.282095 * 4.0 * math.pi
 def _doc(tmp_path, raw, suffix=".exr", **job):
     path = tmp_path / f"case{suffix}"
     write_raw(path, raw)
-    return detect_file(path, tmp_path / "out", DetectJob(**job)).document
+    return detect_file(path, tmp_path / "out" / path.stem, DetectJob(**job)).document
 
 
 def _text(doc) -> str:
@@ -85,7 +86,7 @@ def test_tiny_images(tmp_path, shape):
     if w != 2 * h:
         with pytest.raises(ImageShapeError, match="2:1"):
             io.read_panorama(path)
-    doc = detect_file(path, tmp_path / "out", DetectJob(allow_aspect=True)).document
+    doc = detect_file(path, tmp_path / "out" / path.stem, DetectJob(limits=InputLimits(allow_aspect=True))).document
     _text(doc)
     assert (doc["input"]["width"], doc["input"]["height"]) == (w, h)
     for light in doc["lights"]:
@@ -195,7 +196,7 @@ def test_split_tiles_turn_with_the_panorama():
     for shift in (0, 5, 17):
         rolled = np.ascontiguousarray(np.roll(image, shift, axis=1))
         pano = io.Panorama(rolled, "x.exr", "hdr", True, 32, None, 0, 0)
-        _, result, _ = detect_panorama(pano, DetectJob(allow_aspect=True))
+        _, result, _ = detect_panorama(pano, DetectJob(limits=InputLimits(allow_aspect=True)))
         results.append(sorted(round(light.irradiance_luminance, 6) for light in result.lights))
     assert len(results[0]) > 1  # the region was split into tiles
     assert results[0] == results[1] == results[2]

@@ -83,8 +83,6 @@ def cli(ctx: click.Context, verbose: bool, quiet: bool) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: run the CLI and map every failure to an exit code."""
-    from envlight.errors import INTERNAL_ERROR_EXIT_CODE, EnvlightError
-
     # One BLAS thread unless the user says otherwise (read when numpy loads, which is after
     # this): envlight's matrix products are small, and OpenBLAS's spinning worker threads
     # took the second core from OpenCV's threads and the decode (docs/performance.md).
@@ -105,12 +103,8 @@ def main(argv: list[str] | None = None) -> None:
     except click.Abort:
         click.echo("envlight: aborted", err=True)
         sys.exit(130)
-    except EnvlightError as exc:
-        _report(exc, verbose)
-        sys.exit(exc.exit_code)
-    except Exception as exc:  # a bug: one line unless -v
-        _report(exc, verbose, internal=True)
-        sys.exit(INTERNAL_ERROR_EXIT_CODE)
+    except Exception as exc:  # an input or parameter problem, or a bug: one line unless -v
+        sys.exit(_report(exc, verbose))
     sys.exit(returned if isinstance(returned, int) and not isinstance(returned, bool) else 0)
 
 
@@ -125,28 +119,20 @@ def _quiet_threads(verbose: bool) -> None:
         threading.excepthook = lambda args: None
 
 
-def _report(exc: BaseException, verbose: bool, *, internal: bool = False, path: Any = None) -> None:
+def _report(exc: BaseException, verbose: bool, *, path: Any = None) -> int:
+    """Print one failure on stderr (:func:`envlight.errors.describe_failure`; the traceback
+    first with ``-v``) and return its exit code."""
     import traceback
+
+    from envlight.errors import describe_failure
 
     if verbose:
         traceback.print_exception(exc)
-    message = " ".join(str(exc).split()) or type(exc).__name__
-    if path is not None and str(path) not in message:
-        message = f"{path}: {message}"
-    prefix = f"internal error: {type(exc).__name__}: " if internal else "error: "
-    click.echo(f"envlight: {prefix}{message}", err=True)
+    message, code, internal = describe_failure(exc, path)
+    click.echo(f"envlight: {'internal error' if internal else 'error'}: {message}", err=True)
+    return code
 
 
 def report_failure(ctx: click.Context, path: Any, exc: BaseException) -> int:
     """Report one failed input on stderr (one line; traceback with -v); return its exit code."""
-    from envlight.errors import INTERNAL_ERROR_EXIT_CODE, EnvlightError
-
-    verbose = bool((ctx.find_root().obj or {}).get("verbose"))
-    if isinstance(exc, EnvlightError):
-        _report(exc, verbose, path=path)
-        return exc.exit_code
-    if isinstance(exc, MemoryError):
-        _report(exc, verbose, path=path)
-        return 1
-    _report(exc, verbose, internal=True, path=path)
-    return INTERNAL_ERROR_EXIT_CODE
+    return _report(exc, bool((ctx.find_root().obj or {}).get("verbose")), path=path)

@@ -12,7 +12,8 @@ from envlight.limits import MAX_ANALYSIS_WIDTH, MAX_CONTRAST_GAIN, MAX_CONTRAST_
 
 
 def detect_options(f: Any) -> Any:
-    """The detection parameters (also used by ``envlight run``)."""
+    """The detection options (also ``envlight run``'s and ``preview``'s), as
+    :func:`envlight.jobs.detect_job` reads them."""
     options = [
         click.option("--thesis", is_flag=True, help="Reproduce the thesis literally: encoded values, levels-read eq 4.2, one round, bbox size, eq 4.8 CCT."),
         click.option("--alpha", type=click.FloatRange(-MAX_CONTRAST_GAIN, MAX_CONTRAST_GAIN), help=f"Eq 4.2 contrast gain α, within ±{MAX_CONTRAST_GAIN:g}. [default: 1; thesis 7.2857 = levels 220-255]"),
@@ -53,54 +54,6 @@ def photo_options(f: Any) -> Any:
     return f
 
 
-def with_photo_options(job: Any, options: dict[str, Any]) -> Any:
-    """``job`` with the photo-sphere options applied (ParameterError on bad values)."""
-    import dataclasses
-
-    from envlight.errors import check_range
-    from envlight.metadata import PhotoOverrides, parse_offset_option, parse_time_option
-    from envlight.sun import SunParams
-
-    check_range("yaw", float(options.get("yaw") or 0.0), -360.0, 360.0)
-
-    overrides = PhotoOverrides(
-        latitude=options.get("lat"),
-        longitude=options.get("lon"),
-        time=parse_time_option(options["capture_time"]) if options.get("capture_time") else None,
-        heading_deg=options.get("heading"),
-        utc_offset_minutes=parse_offset_option(options["utc_offset"]) if options.get("utc_offset") else None,
-    )
-    sun = SunParams(tolerance_deg=options["sun_tolerance"]) if options.get("sun_tolerance") else None
-    return dataclasses.replace(
-        job, photo=overrides if overrides != PhotoOverrides() else None, yaw_deg=float(options.get("yaw") or 0.0),
-        sun=sun, read_metadata=not options.get("no_metadata"),
-    )
-
-
-PARAM_NAMES = ("alpha", "beta", "threshold", "grow", "rounds", "size_k", "size_measure", "large", "max_lights", "recover", "cct_method")
-
-
-def build_job(options: dict[str, Any], *, keep_stages: bool = False, images: bool = True) -> Any:
-    """The :class:`envlight.jobs.DetectJob` for parsed command-line options."""
-    from envlight.jobs import quality_job
-
-    overrides = {name: options[name] for name in PARAM_NAMES if options.get(name) is not None}
-    explicit = {"analysis_width": options["analysis_width"]} if options.get("analysis_width") is not None else {}
-    if options.get("rig") or options.get("thesis"):  # else the preset's, else DetectJob's "adaptive"
-        explicit["rig"] = options.get("rig") or "full"
-    return quality_job(
-        options.get("quality") or "balanced",
-        params=overrides,
-        thesis=bool(options.get("thesis")),
-        **explicit,
-        allow_aspect=options["allow_aspect"],
-        max_pixels=options["max_pixels"],
-        keep_stages=keep_stages,
-        images=images,
-        pseudo_hdr=bool(options.get("pseudo_hdr")),
-    )
-
-
 @click.command()
 @click.argument("panoramas", nargs=-1, required=True, type=click.Path())
 @output_dir_option
@@ -120,14 +73,14 @@ def command(ctx: click.Context, panoramas: tuple[str, ...], output_dir: str, jso
     A PANORAMA may be a folder (--glob, --recursive; sub-folders mirrored under OUTDIR);
     -j N runs N worker processes, --dask a cluster, with identical results (docs/batch.md).
     """
-    from envlight.batch import DetectWork, discover
+    from envlight.batch import discover
     from envlight.cli.batching import drive
     from envlight.errors import InputError, ParameterError
     from envlight.io import check_output_dir, dumps_json, write_json
+    from envlight.jobs import DetectWork, detect_job
 
     try:
-        job = build_job(options, keep_stages=keep_stages, images=not no_images)
-        job = with_photo_options(job, options)
+        job = detect_job(options | {"keep_stages": keep_stages, "images": not no_images})
     except ParameterError as exc:
         raise click.BadParameter(str(exc)) from None
     check_output_dir(output_dir, panoramas)

@@ -3,52 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
+from envlight import DEFAULT_MAX_PIXELS
 from envlight.cli.options import finish, info, run_many
 from envlight.limits import MAX_EQUIRECT_WIDTH, MAX_MAX_PIXELS
-
-
-def read_cube(path: str, layout: str, vcross_style: str | None, max_pixels: int) -> tuple[tuple[Any, ...], str, str]:
-    """Read a cube map file (or the six ``<stem>_<face>`` files) → (faces, layout, input kind).
-
-    ``layout='auto'`` takes the EXR's ``envlight:layout`` attribute, else ``faces`` for a
-    ``*_px.*`` name, else the image's aspect ratio (4:3 hcross, 3:4 vcross, 6:1 strip).
-    """
-    from envlight import io
-    from envlight.cubemap import FACES, detect_layout, split
-    from envlight.errors import ImageShapeError, InputError
-
-    source = Path(path)
-    attributes: dict[str, Any] = {}
-    if source.suffix.lower() == ".exr" and source.exists():
-        attributes = io.read_exr_attributes(source)
-    style = vcross_style or str(attributes.get("envlight:vcross_style", "rotated"))
-    if layout == "auto":
-        if "envlight:layout" in attributes:
-            layout = str(attributes["envlight:layout"])
-        elif source.stem.endswith("_px"):
-            layout = "faces"
-        else:
-            width, height = io.read_image_size(source)
-            layout = detect_layout(width, height)
-    if layout == "faces":
-        if not source.stem.endswith("_px"):
-            raise InputError(f"{path}: layout 'faces' needs the +X file, named <stem>_px{source.suffix}")
-        stem = source.stem[: -len("_px")]
-        panoramas = [io.read_panorama(source.with_name(f"{stem}_{face}{source.suffix}"), allow_aspect=True, max_pixels=max_pixels) for face in FACES]
-        faces = tuple(p.pixels for p in panoramas)
-        if any(f.shape != faces[0].shape or f.shape[0] != f.shape[1] for f in faces):
-            raise ImageShapeError(f"{path}: the six face files must be square and of one size")
-        return faces, layout, panoramas[0].kind
-    panorama = io.read_panorama(source, allow_aspect=True, max_pixels=max_pixels)
-    try:
-        faces = split(panorama.pixels, layout, vcross_style=style)
-    except ImageShapeError as exc:
-        raise ImageShapeError(f"{path}: {exc}") from None
-    return faces, layout, panorama.kind
 
 
 @click.command()
@@ -60,7 +20,7 @@ def read_cube(path: str, layout: str, vcross_style: str | None, max_pixels: int)
 @click.option("--filter", "filter_", type=click.Choice(["bilinear", "nearest"]), default="bilinear", show_default=True)
 @click.option("--dtype", type=click.Choice(["half", "float"]), default="float", show_default=True, help="EXR sample type.")
 @click.option("--format", "fmt", type=click.Choice(["exr", "hdr", "png"]), help="exr, hdr or png (LDR input only). [default: from -o, else exr]")
-@click.option("--max-pixels", type=click.IntRange(1, MAX_MAX_PIXELS), default=16384 * 8192, show_default=True, help="Refuse larger images (checked from the header).")
+@click.option("--max-pixels", type=click.IntRange(1, MAX_MAX_PIXELS), default=DEFAULT_MAX_PIXELS, show_default=True, help="Refuse larger images (checked from the header).")
 @click.pass_context
 def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layout: str, vcross_style: str | None, width: int | None, filter_: str, dtype: str, fmt: str | None, max_pixels: int) -> None:
     """Convert each cube map CUBE (hcross, vcross, strip or <stem>_px…) to an equirectangular panorama.
@@ -68,9 +28,8 @@ def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layo
     Uses the conventions of ``envlight cubemap`` (docs/cubemap.md), so a round trip returns
     the original orientation.
     """
-    from envlight.cli.cubemap import output_format, write_cube_images
-    from envlight.cubemap import cube_to_equirect
     from envlight.errors import ParameterError
+    from envlight.jobs.cube import EquirectWork, output_format
 
     if output is not None and len(cubes) > 1:
         raise click.BadParameter("-o names one file; give one CUBE with -o, or several without", param_hint="-o")
@@ -80,18 +39,10 @@ def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layo
         formats = {path: output_format(output or f"{Path(path).stem}_equirect", fmt) for path in cubes}
     except ParameterError as exc:
         raise click.BadParameter(str(exc)) from None
+    job = EquirectWork(layout, vcross_style, width, filter_, dtype, max_pixels)
 
     def work(path: str) -> None:
-        faces, used, kind = read_cube(path, layout, vcross_style, max_pixels)
-        size = width if width is not None else min(4 * faces[0].shape[0], MAX_EQUIRECT_WIDTH)
-        if size * (size // 2) > max_pixels:
-            raise ParameterError(f"{path}: a {size}x{size // 2} panorama has {size * (size // 2)} pixels, over --max-pixels={max_pixels} (give a smaller --width)")
-        pano = cube_to_equirect(faces, width, filter=filter_)
-        target = Path(output or f"{Path(path).stem.removesuffix('_px')}_equirect")
-        stem = target.with_suffix("") if target.suffix.lower().lstrip(".") in ("exr", "hdr", "png") else target
-        written = stem.with_name(f"{stem.name}.{formats[path]}")
-        attributes = {"envlight:frame": "envlight-v1", "envlight:source_layout": used, "envlight:filter": filter_}
-        write_cube_images([pano], [written], formats[path], dtype, attributes, kind)
-        info(ctx, f"{path}: {used} -> {written} ({pano.shape[1]}x{pano.shape[0]})")
+        written, used, (w, h) = job.convert(path, output or f"{Path(path).stem.removesuffix('_px')}_equirect", formats[path])
+        info(ctx, f"{path}: {used} -> {written} ({w}x{h})")
 
     finish(run_many(ctx, cubes, work))

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, TypeVar
 
 import click
 
 from envlight import DEFAULT_MAX_PIXELS
 from envlight.limits import MAX_JOBS, MAX_MAX_PIXELS
+
+T = TypeVar("T")
 
 
 def input_options(f: Callable[..., Any]) -> Callable[..., Any]:
@@ -65,19 +67,20 @@ def info(ctx: click.Context, message: str) -> None:
         click.echo(message, err=True)
 
 
-def run_many(ctx: click.Context, paths: Iterable[str], work: Callable[[str], Any]) -> int:
-    """Run ``work(path)`` for every path; a failure is reported in one line and the rest
-    still run. Returns the exit code: 0 if all succeeded, else the largest failure code."""
+def run_many(ctx: click.Context, items: Iterable[T], work: Callable[[T], Any]) -> int:
+    """Run ``work(item)`` for every item (an input path, or a batch task with a ``path``); a
+    failure is reported in one line naming the input and the rest still run. Returns the
+    exit code: 0 if all succeeded, else the largest failure code."""
     from envlight.cli import report_failure
 
     code = 0
-    for path in paths:
+    for item in items:
         try:
-            work(path)
+            work(item)
         except KeyboardInterrupt:
             raise
         except Exception as exc:
-            code = max(code, report_failure(ctx, path, exc))
+            code = max(code, report_failure(ctx, getattr(item, "path", item), exc))
     return code
 
 

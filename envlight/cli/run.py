@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from envlight.cli.detect import build_job, detect_options
+from envlight.cli.detect import detect_options
 from envlight.cli.options import finish, info, input_options, output_dir_option, run_many
+
+if TYPE_CHECKING:
+    from envlight.batch import Task
 
 
 @click.command()
@@ -24,24 +27,23 @@ def command(ctx: click.Context, panoramas: tuple[str, ...], output_dir: str, kee
     (hdr.exr, for LDR input), cubemap (cubemap.exr, an hcross of hdr.exr or the input).
 
     The manifest lists each artefact with its stage, parameters and the input's SHA-256;
-    a stage whose input and parameters are unchanged is not recomputed.
+    a stage whose input and parameters are unchanged is not recomputed. A PANORAMA may be
+    a folder: its image files are taken, each into its own OUTDIR/<stem>/.
     """
-    from envlight.cli.cubemap import cubemap_stage
+    from envlight.batch import discover
     from envlight.errors import ParameterError
     from envlight.io import check_output_dir
-    from envlight.jobs import detect_stage, output_folders, pseudo_hdr_stage, run_file
+    from envlight.jobs import RunWork, detect_job
 
     try:
-        limits = {"allow_aspect": options["allow_aspect"], "max_pixels": options["max_pixels"]}
-        # The thesis's order: detect the lights, pseudo-HDR (LDR input), then the cube map of the HDR.
-        stages = [detect_stage(build_job(options, keep_stages=keep_stages)), pseudo_hdr_stage(**limits), cubemap_stage(**limits)]
+        work = RunWork(detect_job(options | {"keep_stages": keep_stages}))
     except ParameterError as exc:
         raise click.BadParameter(str(exc)) from None
     check_output_dir(output_dir, panoramas)
-    folders = output_folders(output_dir, panoramas)
+    tasks = discover(panoramas, output_dir)
 
-    def work(path: str) -> None:
-        _, ran = run_file(path, output_dir, stages, folder=folders[path])
-        info(ctx, f"{path}: ran {', '.join(ran) if ran else 'nothing (up to date)'}")
+    def run_one(task: Task) -> None:
+        _, ran = work(task.path, task.folder)
+        info(ctx, f"{task.path}: ran {', '.join(ran) if ran else 'nothing (up to date)'}")
 
-    finish(run_many(ctx, panoramas, work))
+    finish(run_many(ctx, tasks, run_one))
