@@ -24,15 +24,20 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from envlight import io
 from envlight.errors import ParameterError, describe_failure
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
 
 #: Files a pool worker processes before it is replaced (bounds fragmentation growth).
 MAX_TASKS_PER_CHILD = 32
 #: The artefact whose presence means an input's set is complete (written last).
 DONE_MARKER = "lights.json"
+#: A batch's per-file work, picklable: ``work(path, folder) -> (document, artefacts written)``.
+Work = Callable[[str, str], tuple[dict[str, Any], tuple[str, ...]]]
 
 
 @dataclass(frozen=True)
@@ -98,7 +103,7 @@ def discover(items: Sequence[str], outdir: str | os.PathLike[str], *, pattern: s
 # --------------------------------------------------------------------------- per-file work
 
 
-def done_marker(work: Any) -> str:
+def done_marker(work: Work) -> str:
     """The file whose presence means ``work`` completed an input's folder: the work's
     ``marker`` attribute (e.g. ``cubemap.exr``), else :data:`DONE_MARKER`."""
     return str(getattr(work, "marker", DONE_MARKER))
@@ -136,7 +141,7 @@ def summary_line(rec: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in rec.items() if k not in ("document", "traceback", "internal", "index")}
 
 
-def run_task(work: Callable[[str, str], tuple[dict[str, Any], tuple[str, ...]]], task: Task, skip_existing: bool = False) -> dict[str, Any]:
+def run_task(work: Work, task: Task, skip_existing: bool = False) -> dict[str, Any]:
     """Run ``work`` on one task and return its :func:`record`; never raises (except
     KeyboardInterrupt/SystemExit). With ``skip_existing``, a folder holding a readable
     ``lights.json`` (the work's :func:`done_marker`) is not recomputed: the record is built
@@ -175,10 +180,10 @@ def _init_worker() -> None:
         pass
 
 
-_POOL_WORK: tuple[Any, bool] | None = None
+_POOL_WORK: tuple[Work, bool] | None = None
 
 
-def _init_pool(work: Any, skip_existing: bool) -> None:
+def _init_pool(work: Work, skip_existing: bool) -> None:
     global _POOL_WORK
     _init_worker()
     _POOL_WORK = (work, skip_existing)
@@ -190,12 +195,12 @@ def _pool_task(task: Task) -> dict[str, Any]:
     return run_task(work, task, skip_existing)
 
 
-def _serial(work: Any, tasks: Sequence[Task], skip_existing: bool) -> Iterator[dict[str, Any]]:
+def _serial(work: Work, tasks: Sequence[Task], skip_existing: bool) -> Iterator[dict[str, Any]]:
     for task in tasks:
         yield run_task(work, task, skip_existing)
 
 
-def _pool(work: Any, tasks: Sequence[Task], skip_existing: bool, jobs: int, max_tasks_per_child: int) -> Iterator[dict[str, Any]]:
+def _pool(work: Work, tasks: Sequence[Task], skip_existing: bool, jobs: int, max_tasks_per_child: int) -> Iterator[dict[str, Any]]:
     """Map over ``jobs`` worker processes, at most ``2 × jobs`` tasks submitted at a time.
 
     A worker that dies (killed, out of memory) breaks the pool: the tasks then in flight
@@ -218,7 +223,7 @@ def _pool(work: Any, tasks: Sequence[Task], skip_existing: bool, jobs: int, max_
         queue = suspects if isolate else pending
         workers = 1 if isolate else jobs
         with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_pool, initargs=(work, skip_existing), **renew) as pool:
-            inflight: dict[Any, Task] = {}
+            inflight: dict[Future[dict[str, Any]], Task] = {}
             broken = False
             while (queue or inflight) and not broken:
                 while queue and len(inflight) < 2 * workers and not (isolate and inflight):
@@ -242,7 +247,7 @@ def _pool(work: Any, tasks: Sequence[Task], skip_existing: bool, jobs: int, max_
                     suspects.extend(inflight.values())
 
 
-def _dask(work: Any, tasks: Sequence[Task], skip_existing: bool, client: Any) -> Iterator[dict[str, Any]]:
+def _dask(work: Work, tasks: Sequence[Task], skip_existing: bool, client: Any) -> Iterator[dict[str, Any]]:
     from distributed import as_completed
 
     futures = client.map(run_task, [work] * len(tasks), tasks, [skip_existing] * len(tasks), pure=False, key=[f"envlight-{t.index}-{os.getpid()}-{time.time_ns()}" for t in tasks])
@@ -274,7 +279,7 @@ def connect_dask(address: str) -> Any:
 
 def run_batch(
     tasks: Sequence[Task],
-    work: Callable[[str, str], tuple[dict[str, Any], tuple[str, ...]]],
+    work: Work,
     *,
     jobs: int = 1,
     client: Any = None,

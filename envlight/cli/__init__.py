@@ -11,7 +11,6 @@ from __future__ import annotations
 import importlib
 import os
 import sys
-from typing import Any
 
 import click
 
@@ -119,7 +118,7 @@ def _quiet_threads(verbose: bool) -> None:
         threading.excepthook = lambda args: None
 
 
-def _report(exc: BaseException, verbose: bool, *, path: Any = None) -> int:
+def _report(exc: BaseException, verbose: bool, *, path: object = None) -> int:
     """Print one failure on stderr (:func:`envlight.errors.describe_failure`; the traceback
     first with ``-v``) and return its exit code."""
     import traceback
@@ -133,6 +132,6 @@ def _report(exc: BaseException, verbose: bool, *, path: Any = None) -> int:
     return code
 
 
-def report_failure(ctx: click.Context, path: Any, exc: BaseException) -> int:
+def report_failure(ctx: click.Context, path: object, exc: BaseException) -> int:
     """Report one failed input on stderr (one line; traceback with -v); return its exit code."""
     return _report(exc, bool((ctx.find_root().obj or {}).get("verbose")), path=path)

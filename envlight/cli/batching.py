@@ -8,7 +8,13 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Any, TextIO
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TextIO
+
+import click
+
+if TYPE_CHECKING:
+    from envlight.batch import Task, Work
 
 
 class Progress:
@@ -86,7 +92,8 @@ class Progress:
             self._drawn = False
 
 
-def drive(ctx: Any, tasks: list[Any], work: Any, *, jobs: int, dask: str | None, skip_existing: bool, summary: str | None, label: str, on_record: Any = None) -> tuple[list[dict[str, Any]], int]:
+def drive(ctx: click.Context, tasks: list[Task], work: Work, *, jobs: int, dask: str | None, skip_existing: bool, summary: str | None, label: str,
+          on_record: Callable[[dict[str, Any]], str | None] | None = None) -> tuple[list[dict[str, Any]], int]:
     """Run a batch for a command: returns (records in task order, exit code).
 
     Each failure is reported on stderr in one line as it happens (its traceback with

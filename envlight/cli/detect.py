@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from typing import Any
 
 import click
@@ -11,7 +12,7 @@ from envlight.cli.options import batch_options, finish, input_options, output_di
 from envlight.limits import MAX_ANALYSIS_WIDTH, MAX_CONTRAST_GAIN, MAX_CONTRAST_OFFSET, MAX_LIGHTS, MAX_ROUNDS
 
 
-def detect_options(f: Any) -> Any:
+def detect_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """The detection options (also ``envlight run``'s and ``preview``'s), as
     :func:`envlight.jobs.detect_job` reads them."""
     options = [
@@ -37,7 +38,7 @@ def detect_options(f: Any) -> Any:
     return f
 
 
-def photo_options(f: Any) -> Any:
+def photo_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """Photo-sphere metadata overrides and the sun step (docs/sun.md)."""
     options = [
         click.option("--lat", type=click.FloatRange(-90, 90), help="Latitude in degrees (north +); overrides EXIF GPS."),

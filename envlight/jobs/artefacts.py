@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from envlight import io
+from envlight.draw import label_mask, overlay
+from envlight.rig import params_to_dict
 
 if TYPE_CHECKING:
     from envlight.detect import DetectResult
@@ -46,9 +48,6 @@ def write_detect_artefacts(folder: Path, image: np.ndarray, result: DetectResult
     normalised.exr, regions.json) and the images (mask.png, overlay.jpg), all or nothing
     (:func:`all_or_nothing`). ``shown``: the display image of ``image`` if already computed
     (:func:`envlight.draw.overlay`)."""
-    from envlight.draw import label_mask, overlay
-    from envlight.rig import params_to_dict
-
     def write(written: list[Path]) -> None:
         if job.keep_stages:
             stages = result.stages

@@ -14,12 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from envlight import io
+from envlight import __version__, io
 from envlight.cubemap import CubemapParams
+from envlight.jobs.artefacts import write_detect_artefacts
 from envlight.jobs.cube import cube_to_files, read_prepared
 from envlight.jobs.options import DetectJob
 from envlight.jobs.photo import detect_panorama, read_for_detect
 from envlight.limits import InputLimits
+from envlight.rig import params_to_dict
 
 MANIFEST_NAME = "manifest.json"
 #: The pseudo-HDR artefact of ``envlight run`` (LDR inputs only), which the cube map uses.
@@ -52,8 +54,6 @@ def run_file(path: str | Path, folder: Path, stages: list[Stage]) -> tuple[dict[
     """Run ``stages`` in order on one input into ``folder``, skipping any stage whose input
     hash and parameters match ``manifest.json``. Returns (manifest, names of stages actually
     run). The manifest is rewritten after each stage."""
-    from envlight import __version__
-
     path = Path(path)
     io.read_image_size(path)  # fail early, with the usual message, on a bad input
     manifest_path = folder / MANIFEST_NAME
@@ -89,9 +89,6 @@ def run_file(path: str | Path, folder: Path, stages: list[Stage]) -> tuple[dict[
 
 def detect_stage(job: DetectJob) -> Stage:
     """The detect stage: lights.json, mask.png, overlay.jpg (and the stages with ``keep_stages``)."""
-    from envlight.jobs.artefacts import write_detect_artefacts
-    from envlight.rig import params_to_dict
-
     def execute(path: str, folder: Path) -> list[Path]:
         panorama, metadata = read_for_detect(path, job)
         image, result, document = detect_panorama(panorama, job, metadata)
@@ -104,8 +101,7 @@ def detect_stage(job: DetectJob) -> Stage:
 def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
     """The thesis's §4.4 stage: an LDR input's pseudo-HDR as ``hdr.exr`` (float, radiance
     units in the header); an HDR input is already HDR and gets no artefact."""
-    from envlight.hdr import UNITS, PseudoHDRParams, pseudo_hdr_panorama
-    from envlight.rig import params_to_dict
+    from envlight.hdr import UNITS, PseudoHDRParams, pseudo_hdr_panorama  # 10 ms, only when run runs
 
     params = PseudoHDRParams()
 

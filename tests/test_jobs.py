@@ -1,0 +1,149 @@
+"""The per-input layer (envlight.jobs): options built once, units of work, artefact sets."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from envlight import io
+from envlight.errors import (
+    INTERNAL_ERROR_EXIT_CODE,
+    ImageShapeError,
+    InputError,
+    OutputError,
+    ParameterError,
+    describe_failure,
+)
+from envlight.jobs import CubemapWork, DetectJob, DetectWork, RunWork, all_or_nothing, detect_job
+from envlight.limits import InputLimits
+from tests.clitools import run_cli as _run
+
+
+def _pano(path: Path, height: int = 32) -> Path:
+    """A small HDR panorama with one bright lamp (a light to detect)."""
+    pixels = np.full((height, 2 * height, 3), 0.2, np.float32)
+    pixels[height // 4 : height // 4 + 2, height // 2 : height // 2 + 2] = 50.0
+    io.write_exr(path, pixels, dtype="float")
+    return path
+
+
+# --------------------------------------------------------------------------- options
+
+
+def test_detect_job_resolves_the_presets_and_lets_explicit_options_win() -> None:
+    assert detect_job({}).analysis_width == 2048 and detect_job({}).quality == "balanced"
+    assert detect_job({"quality": "fast"}).analysis_width == 512
+    best = detect_job({"quality": "best"})
+    assert best.analysis_width is None and best.params.max_lights == 16 and best.effects is not None
+    assert detect_job({"quality": "fast", "analysis_width": 300}).analysis_width == 300
+    assert detect_job({"quality": "best", "max_lights": 3}).params.max_lights == 3
+    assert detect_job({"thesis": True}).rig == "full" and detect_job({"thesis": True}).params.thesis
+    assert detect_job({"thesis": True, "rig": "adaptive"}).rig == "adaptive"
+
+
+def test_detect_job_carries_one_limits_object_and_the_photo_options() -> None:
+    job = detect_job({"allow_aspect": True, "max_pixels": 1000, "yaw": 90.0, "lat": 52.0, "lon": 5.0,
+                      "capture_time": "2024-06-21T12:00:00+02:00", "sun_tolerance": 4.0, "no_metadata": True})
+    assert job.limits == InputLimits(allow_aspect=True, max_pixels=1000)
+    assert job.record()["allow_aspect"] is True and job.record()["max_pixels"] == 1000
+    assert job.yaw_deg == 90.0 and not job.read_metadata and job.sun is not None and job.sun.tolerance_deg == 4.0
+    assert job.photo is not None and job.photo.latitude == 52.0 and job.photo.time is not None
+    assert detect_job({}).photo is None and detect_job({}).limits == InputLimits()
+
+
+@pytest.mark.parametrize("options,name", [({"yaw": 400.0}, "yaw"), ({"yaw": float("nan")}, "yaw"), ({"quality": "ultra"}, "quality"),
+                                          ({"capture_time": "yesterday"}, "time"), ({"utc_offset": "+25:00"}, "offset")])
+def test_detect_job_refuses_bad_values_naming_them(options, name) -> None:
+    with pytest.raises(ParameterError, match=name):
+        detect_job(options)
+
+
+def test_units_of_work_pickle(tmp_path: Path) -> None:
+    """Pools and Dask workers receive the work by pickle."""
+    for work in (DetectWork(detect_job({"quality": "fast"})), CubemapWork.for_quality("best", face_size=8), RunWork(DetectJob())):
+        assert pickle.loads(pickle.dumps(work)) == work
+
+
+def test_cubemap_work_presets() -> None:
+    assert CubemapWork.for_quality("fast").params.filter == "bilinear" and CubemapWork.for_quality("fast").dtype == "half"
+    best = CubemapWork.for_quality("best", filter="nearest", layout="strip", limits=InputLimits(True, 99))
+    assert (best.params.filter, best.dtype, best.params.layout, best.limits.max_pixels) == ("nearest", "float", "strip", 99)
+    with pytest.raises(ParameterError, match="quality"):
+        CubemapWork.for_quality("ultra")
+
+
+# --------------------------------------------------------------------------- artefacts and failures
+
+
+def test_all_or_nothing_removes_what_it_wrote_and_the_folders_it_made(tmp_path: Path) -> None:
+    folder = tmp_path / "a" / "b"
+
+    def write(written: list[Path]) -> None:
+        io.write_json(folder / "one.json", {"x": 1})
+        written.append(folder / "one.json")
+        raise OutputError("disk full")
+
+    with pytest.raises(OutputError):
+        all_or_nothing(folder, write)
+    assert not (tmp_path / "a").exists()
+    assert all_or_nothing(folder, lambda written: written.append(folder)) == [folder]
+
+
+@pytest.mark.parametrize("exc,code,internal", [(InputError("x.jpg: truncated"), 1, False), (ImageShapeError("bad shape"), 1, False),
+                                               (ParameterError("--alpha=nan"), 2, False), (OutputError("read-only"), 3, False),
+                                               (MemoryError("Unable to allocate 9 GiB"), 1, False),
+                                               (RuntimeError("boom"), INTERNAL_ERROR_EXIT_CODE, True), (KeyError(), INTERNAL_ERROR_EXIT_CODE, True)])
+def test_describe_failure_is_one_line_naming_the_input(exc, code, internal) -> None:
+    message, exit_code, is_internal = describe_failure(exc, "x.jpg")
+    assert (exit_code, is_internal) == (code, internal) and "\n" not in message
+    assert message.count("x.jpg") == 1  # named once, even when the exception already names it
+    assert message.startswith(type(exc).__name__) == internal
+
+
+def test_cli_and_batch_report_a_failure_alike(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.jpg"
+    bad.write_bytes(b"not a jpeg")
+    summary = tmp_path / "summary.jsonl"
+    code, _, err = _run(["detect", str(bad), "-o", str(tmp_path / "out"), "--summary", str(summary)], capsys)
+    record = json.loads(summary.read_text().splitlines()[0])
+    assert code == 1 and record["exit_code"] == 1
+    assert f"envlight: error: {record['error']}" in err
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def test_preview_resolves_the_quality_preset(tmp_path: Path, capsys, monkeypatch) -> None:
+    import envlight.jobs
+
+    seen = []
+    real = envlight.jobs.detect_panorama
+
+    def spy(panorama, job, metadata=None):
+        seen.append(job)
+        return real(panorama, job, metadata)
+
+    monkeypatch.setattr(envlight.jobs, "detect_panorama", spy)
+    pano = _pano(tmp_path / "lamp.exr")
+    for quality, width in (("fast", 512), ("best", None)):
+        code, _, err = _run(["preview", str(pano), "-o", str(tmp_path / f"{quality}.png"), "--width", "32", "--height", "18", "--quality", quality], capsys)
+        assert code == 0, err
+        assert seen[-1].analysis_width == width and seen[-1].quality == quality and not seen[-1].images
+
+
+def test_run_takes_folders_with_the_batch_folder_rule(tmp_path: Path, capsys) -> None:
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    _pano(photos / "a.exr")
+    _pano(photos / "b.exr", height=16)
+    other = _pano(tmp_path / "a.exr")  # the stem of a different file: a.exr's own folder
+    code, _, err = _run(["run", str(photos), str(other), "-o", str(tmp_path / "out")], capsys)
+    assert code == 0, err
+    for name, source in (("a", photos / "a.exr"), ("b", photos / "b.exr"), ("a.exr", other)):
+        manifest = json.loads((tmp_path / "out" / name / "manifest.json").read_text())
+        assert manifest["input"]["path"] == str(source) and set(manifest["stages"]) == {"detect", "pseudo_hdr", "cubemap"}
+    assert json.loads((tmp_path / "out" / "a" / "lights.json").read_text())["lights"]
