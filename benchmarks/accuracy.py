@@ -218,7 +218,7 @@ def cube_samples(cube: Any, pooled: int = 64) -> tuple[np.ndarray, np.ndarray, n
     """Texel directions, radiance and solid angles of a cube map, faces pooled to at most
     ``pooled`` texels a side by block sums of L·Ω and Ω (energy exact; the pooled texel sits
     at its block's centre direction)."""
-    from envlight.cubemap import FACES, cube_to_envlight, face_directions, texel_solid_angles
+    from envlight.cubeface import FACES, cube_to_envlight, face_directions, texel_solid_angles
 
     size = cube.face_size
     block = max(1, size // pooled)

@@ -1,19 +1,7 @@
 """Equirectangular panorama ↔ cube map, with an antialiasing (area) filter.
 
-Cube frame (OpenGL / KTX)
--------------------------
-For texel ``(i, j)`` of an ``N x N`` face (``i`` = column, ``j`` = row, row 0 at the top),
-``a = 2 (i + 1/2) / N - 1`` and ``b = 2 (j + 1/2) / N - 1``; the texel looks along
-
-====  ==================  ====  ==================  ====  ==================
-+X    ``( 1, -b, -a)``    +Y    ``( a,  1,  b)``    +Z    ``( a, -b,  1)``
--X    ``(-1, -b,  a)``    -Y    ``( a, -1, -b)``    -Z    ``(-a, -b, -1)``
-====  ==================  ====  ==================  ====  ==================
-
-A cube direction ``(x, y, z)`` is the envlight-v1 direction ``(x, y, -z)`` (see
-:mod:`envlight.frame`), so the **+Z face shows the panorama centre**, +X its right quarter
-(``u = 3W/4``) and +Y the zenith. Faces are always listed in :data:`FACES` order
-(+X, -X, +Y, -Y, +Z, -Z).
+The cube frame (face order, the OpenGL/KTX texel directions, +Z = panorama centre) is
+:mod:`envlight.cubeface`; this module resamples into it and back.
 
 Layouts (:data:`LAYOUTS`): ``hcross`` 4N x 3N with +Y at cell (col 1, row 0), row 1 = -X,
 +Z, +X, -Z, -Y at (1, 2); ``vcross`` 3N x 4N with the same top three rows and -Z at (1, 3)
@@ -32,20 +20,25 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any
+from types import ModuleType
 
 import numpy as np
 
 from envlight import frame
+from envlight.cubeface import (
+    CUBE_FRAME,
+    FACE_LABELS,
+    FACES,
+    cube_direction,
+    cube_to_envlight,
+    envlight_to_face_texel,
+    face_coordinates,
+    texel_solid_angles,
+)
 from envlight.errors import ImageShapeError, ParameterError, check_choice
 from envlight.heap import release_freed_memory
 from envlight.limits import MAX_EQUIRECT_WIDTH, MAX_FACE_SIZE
 
-#: Face order used everywhere (names for files ``<stem>_<face>.exr``).
-FACES = ("px", "nx", "py", "ny", "pz", "nz")
-#: Human labels of :data:`FACES`.
-FACE_LABELS = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
-CUBE_FRAME = "opengl-ktx; cube(x,y,z)=envlight-v1(x,y,-z)"
 LAYOUTS = ("hcross", "vcross", "faces", "strip")
 VCROSS_STYLES = ("rotated", "unrotated")
 #: (column, row) cell of each face, in face-size units.
@@ -54,57 +47,6 @@ VCROSS_CELLS = {"py": (1, 0), "nx": (0, 1), "pz": (1, 1), "px": (2, 1), "ny": (1
 #: Layout grid size (columns, rows) in faces.
 LAYOUT_GRID = {"hcross": (4, 3), "vcross": (3, 4), "strip": (6, 1)}
 HALF_MAX = 65504.0
-
-
-# --------------------------------------------------------------------------- geometry
-
-
-def face_directions(face: str, size: int, *, offset: tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
-    """Cube-frame direction (not normalised) of every texel of one face, ``(N, N, 3)`` float64.
-
-    The OpenGL/KTX face formulas of the module docstring with ``a = 2 (i + o_i) / N - 1``,
-    ``b = 2 (j + o_j) / N - 1``; ``offset=(0.5, 0.5)`` is the texel centre, other offsets in
-    [0, 1] give sub-texel positions. Components are in [-1, 1], the major axis is ±1.
-    """
-    check_choice("face", face, FACES)
-    a, b = np.meshgrid(face_coordinates(size, offset[0]), face_coordinates(size, offset[1]))
-    return _cube_direction(face, a, b)
-
-
-def _cube_direction(face: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The face formula for face coordinates ``a``, ``b`` (same shape) → ``(..., 3)``."""
-    one = np.ones_like(a)
-    x, y, z = {
-        "px": (one, -b, -a),
-        "nx": (-one, -b, a),
-        "py": (a, one, b),
-        "ny": (a, -one, -b),
-        "pz": (a, -b, one),
-        "nz": (-a, -b, -one),
-    }[face]
-    return np.stack([x, y, z], axis=-1)
-
-
-def cube_to_envlight(direction: np.ndarray) -> np.ndarray:
-    """Cube-frame direction ``(..., 3)`` → envlight-v1 direction: ``(x, y, z) → (x, y, -z)``."""
-    d = np.array(direction, dtype=np.float64, copy=True)
-    d[..., 2] *= -1.0
-    return d
-
-
-def texel_solid_angles(size: int) -> np.ndarray:
-    """Exact solid angle (sr, float64) of every texel of an ``N x N`` face, ``(N, N)``.
-
-    The texel ``[x0, x1] x [y0, y1]`` of the face plane at distance 1 subtends
-    ``F(x1, y1) - F(x0, y1) - F(x1, y0) + F(x0, y0)`` with
-    ``F(x, y) = atan2(x y, sqrt(x^2 + y^2 + 1))`` (the solid angle of the rectangle from the
-    face centre to ``(x, y)``; e.g. R. Driscoll, "Cubemap texel solid angle", 2012). The
-    six faces sum to 4 pi; the same for every face.
-    """
-    edges = 2.0 * np.arange(size + 1) / size - 1.0
-    x, y = np.meshgrid(edges, edges)
-    f = np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
-    return f[1:, 1:] - f[:-1, 1:] - f[1:, :-1] + f[:-1, :-1]
 
 
 # --------------------------------------------------------------------------- parameters
@@ -233,8 +175,9 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: 
     """Panorama pixel coordinates ``(u, v)`` of the face points ``a = ta[i]``, ``b = tb[j]``.
 
     Returns six ``(map_u, map_v)`` pairs of ``(len(tb), columns) float32`` in :data:`FACES`
-    order, as :func:`envlight.frame.direction_to_pixel` gives them for the face formulas
-    (u in [-0.5, W - 0.5), wrapped; v clamped to [0, H - 1] so the poles never wrap).
+    order, as :func:`envlight.frame.direction_to_pixel` gives them for the face formulas of
+    :mod:`envlight.cubeface` (u in [-0.5, W - 0.5), wrapped; v clamped to [0, H - 1] so the
+    poles never wrap).
     ``ta`` and ``tb`` must be symmetric about 0 (as texel centres and corners are).
     ``columns`` (≥ ``len(ta)``, default ``len(ta)``): the maps' width, the extra columns
     repeating the last point. The four side faces share one v map (read-only).
@@ -274,17 +217,13 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: 
         "ny": (u_top[::-1], np.ascontiguousarray((height - 1.0) - v_top[::-1])),
     }
     for name in ("px", "nx", "pz", "nz"):
-        row = cube_to_envlight(_cube_direction(name, ta, np.full_like(ta, tb[0])))
+        row = cube_to_envlight(cube_direction(name, ta, np.full_like(ta, tb[0])))
         u_row = np.empty(columns, dtype=np.float32)
         u_row[: ta.size] = frame.direction_to_pixel(row, width, height)[0]
         u_row[ta.size :] = u_row[ta.size - 1]
         maps[name] = (np.broadcast_to(u_row, (tb.size, columns)), v_side)
     return tuple(maps[name] for name in FACES)
 
-
-def face_coordinates(size: int, offset: float = 0.5, count: int | None = None) -> np.ndarray:
-    """Face coordinates ``2 (k + offset) / N - 1`` for ``k = 0 … count-1`` (default N)."""
-    return 2.0 * (np.arange(size if count is None else count) + offset) / size - 1.0
 
 
 @functools.lru_cache(maxsize=8)
@@ -315,7 +254,10 @@ def corner_maps(size: int, width: int, height: int) -> tuple[tuple[np.ndarray, n
 # --------------------------------------------------------------------------- resampling
 
 
-def _cv2() -> Any:
+def _cv2() -> ModuleType:
+    """OpenCV, imported at first use: the CLI imports this module for :class:`CubemapParams`
+    while it parses options, before :mod:`envlight.io` has set ``OPENCV_IO_ENABLE_OPENEXR``
+    (read when cv2 is imported), and cv2 costs about as much again as numpy to import."""
     import cv2
 
     return cv2
@@ -504,7 +446,7 @@ def _check_panorama(pixels: np.ndarray) -> np.ndarray:
 def equirect_to_cube(pixels: np.ndarray, params: CubemapParams | None = None) -> CubemapResult:
     """Resample an equirectangular panorama ``(H, W, 3)`` (envlight-v1) into six cube faces.
 
-    Texel directions follow the OpenGL/KTX formulas of the module docstring mapped to the
+    Texel directions follow the OpenGL/KTX formulas of :mod:`envlight.cubeface` mapped to the
     panorama by ``cube (x, y, z) = envlight (x, y, -z)`` and
     :func:`envlight.frame.direction_to_pixel`. Values keep the input's units (linear
     light); with ``area`` the solid-angle-weighted sum (energy) is preserved.
@@ -649,39 +591,6 @@ def equirect_to_layout(
 INVERSE_METHODS = ("bilinear", "nearest")
 
 
-def envlight_to_face_texel(direction: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Envlight-v1 direction ``(..., 3)`` → (face index in :data:`FACES`, i, j) continuous texel
-    coordinates (texel centres integer), inverting the OpenGL/KTX formulas: the face is
-    the cube direction's major axis ``m``, then e.g. for +X ``a = -z/m``, ``b = -y/m`` and
-    ``i = (a + 1) N / 2 - 1/2``. Ties go to the first face in order."""
-    d = np.asarray(direction, dtype=np.float64)
-    x, y, z = d[..., 0], d[..., 1], -d[..., 2]  # cube frame
-    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
-    face = np.where(
-        (ax >= ay) & (ax >= az),
-        np.where(x >= 0, 0, 1),
-        np.where(ay >= az, np.where(y >= 0, 2, 3), np.where(z >= 0, 4, 5)),
-    )
-    a = np.empty_like(x)
-    b = np.empty_like(x)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        formulas = (
-            (-z / x, -y / x),  # +X: (1, -b, -a) * x
-            (-z / x, y / x),  # -X: (-1, -b, a) * (-x)
-            (x / y, z / y),  # +Y: (a, 1, b) * y
-            (-x / y, z / y),  # -Y: (a, -1, -b) * (-y)
-            (x / z, -y / z),  # +Z: (a, -b, 1) * z
-            (x / z, y / z),  # -Z: (-a, -b, -1) * (-z)
-        )
-        for index, (fa, fb) in enumerate(formulas):
-            mask = face == index
-            a[mask] = fa[mask]
-            b[mask] = fb[mask]
-    i = (np.nan_to_num(a) + 1.0) * size / 2.0 - 0.5
-    j = (np.nan_to_num(b) + 1.0) * size / 2.0 - 0.5
-    return face, i, j
-
-
 def cube_to_equirect(
     faces: tuple[np.ndarray, ...] | list[np.ndarray],
     width: int | None = None,
@@ -693,7 +602,7 @@ def cube_to_equirect(
     :data:`envlight.limits.MAX_EQUIRECT_WIDTH` (8192; also the largest allowed).
 
     Each panorama pixel centre (:func:`envlight.frame.direction_grid`) is looked up on its
-    face (:func:`envlight_to_face_texel`) with bilinear or nearest sampling; samples within
+    face (:func:`envlight.cubeface.envlight_to_face_texel`) with bilinear or nearest sampling; samples within
     half a texel of a face edge are clamped to that face (no bleeding between faces).
     """
     cv2 = _cv2()

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from envlight import cubeface as cf
 from envlight import cubemap as cm
 from envlight import io
 from envlight.errors import ImageShapeError, ParameterError
@@ -72,7 +73,7 @@ def flux_pano(p: np.ndarray) -> np.ndarray:
 
 
 def flux_cube(faces: tuple[np.ndarray, ...]) -> np.ndarray:
-    omega = cm.texel_solid_angles(faces[0].shape[0])
+    omega = cf.texel_solid_angles(faces[0].shape[0])
     return sum(np.einsum("ijc,ij->c", f.astype(np.float64), omega) for f in faces)
 
 
@@ -93,25 +94,25 @@ def test_maps_match_issue_formulas(n):
 
 def test_face_directions_are_the_issue_table():
     for face in cm.FACES:
-        d = cm.cube_to_envlight(cm.face_directions(face, 5))
+        d = cf.cube_to_envlight(cf.face_directions(face, 5))
         d /= np.linalg.norm(d, axis=-1, keepdims=True)
         assert np.allclose(d, issue_directions(face, 5), atol=1e-12)
 
 
 def test_texel_solid_angles_sum_to_sphere():
     for n in (1, 3, 64):
-        omega = cm.texel_solid_angles(n)
+        omega = cf.texel_solid_angles(n)
         assert math.isclose(6 * omega.sum(), 4 * math.pi, rel_tol=1e-12)
         assert np.allclose(omega, omega.T) and np.allclose(omega, omega[::-1])
     # one texel per face: each face subtends 4 pi / 6 exactly
-    assert math.isclose(cm.texel_solid_angles(1)[0, 0], 4 * math.pi / 6, rel_tol=1e-12)
+    assert math.isclose(cf.texel_solid_angles(1)[0, 0], 4 * math.pi / 6, rel_tol=1e-12)
 
 
 @settings(max_examples=60, deadline=None)
 @given(face=st.integers(0, 5), i=st.integers(0, 15), j=st.integers(0, 15))
 def test_face_texel_inverse(face, i, j):
     d = issue_directions(cm.FACES[face], 16)[j, i]
-    k, ii, jj = cm.envlight_to_face_texel(d, 16)
+    k, ii, jj = cf.envlight_to_face_texel(d, 16)
     assert (int(k), float(ii), float(jj)) == pytest.approx((face, i, j), abs=1e-9)
 
 
