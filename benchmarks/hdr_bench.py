@@ -235,10 +235,11 @@ def prior(quality: int) -> None:
     """A trial, not what envlight does: each light's clipped core (its pixels clipped in every
     frame of a −8…+2 EV merge) scaled by a constant gain, optionally only where the ring from
     2 to 4 radii around it is darker than ``surround`` × the clipped value (detect's LDR lamp
-    test, :func:`envlight.detect.surround_luminance`). Full rig (every light keeps its
+    test, :func:`envlight.clipping.surround_luminance`). Full rig (every light keeps its
     region), no metadata. The last row is the gain each case's clipped pixels would need:
     their energy in the truth over their energy in the merge."""
-    from envlight.detect import luminance, surround_luminance
+    from envlight.clipping import surround_luminance
+    from envlight.detect import luminance
     from envlight.frame import row_solid_angles
 
     gains, surrounds = (5.0, 10.0, 20.0, 40.0), (None, 0.1, 0.01)

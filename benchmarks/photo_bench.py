@@ -53,7 +53,8 @@ import numpy as np  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
-from envlight.detect import DetectParams, at_clip_level  # noqa: E402
+from envlight.clipping import at_clip_level  # noqa: E402
+from envlight.detect import DetectParams  # noqa: E402
 from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_rig  # noqa: E402
 from envlight.jobs import DetectJob, detect_panorama  # noqa: E402
 from envlight.recover import RecoverParams, recover_clipped  # noqa: E402

@@ -23,7 +23,8 @@ from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, upscale  # noqa:
 
 from envlight import io  # noqa: E402
 from envlight.ambient import mean_luminance  # noqa: E402
-from envlight.detect import analysis_image, luminance  # noqa: E402
+from envlight.clipping import analysis_image  # noqa: E402
+from envlight.detect import luminance  # noqa: E402
 
 
 def main() -> None:

@@ -15,7 +15,9 @@ Stages, each a pure function (thesis = Salcedo Sanson 2017, equation numbers as 
 ``thesis=True`` / ``rounds=1, grow=threshold``): thresholds are applied in ``rounds``
 (each round finds lights below the brighter ones already taken, so a lamp is not lost
 beside the sun), and each region grows by hysteresis down to ``grow`` × the round's peak,
-so a sun's bright aureole belongs to the sun instead of the ambient.
+so a sun's bright aureole belongs to the sun instead of the ambient. What it does about LDR
+input's clipped lights (the saturated pixels, the clipped-light estimate, the clip-gain rule)
+is :mod:`envlight.clipping`.
 """
 
 from __future__ import annotations
@@ -23,29 +25,32 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from envlight.ambient import mean_luminance, sh_project
 from envlight.cct import METHODS as CCT_METHODS
 from envlight.cct import CCTResult, correlated_colour_temperature
+from envlight.clipping import analysis_image as analysis_image  # re-exported: envlight.jobs imports it from here
+from envlight.clipping import at_clip_level, expand_clipped_lights, recover_for_detect
+from envlight.clipping import estimates_clipped as estimates_clipped  # re-exported: envlight.jobs imports it from here
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     FRAME,
     LUMA_REC709,
-    area_downsample,
     column_azimuths,
-    cone_cosines,
     direction_to_azimuth_elevation,
     direction_to_pixel,
     nonzero_flat,
     row_elevations,
     row_solid_angles,
 )
+from envlight.metadata import fill_unknown
+from envlight.recover import RecoverParams, RecoverResult, annotate_lights
 
-if TYPE_CHECKING:
-    from envlight.recover import RecoverParams, RecoverResult
+# cv2 is imported inside the functions that use it: envlight.rig imports this module for
+# export, which never needs OpenCV, and cv2 must not be imported before envlight.io has set
+# OPENCV_IO_ENABLE_OPENEXR (read when cv2 is imported).
 
 SIZE_MEASURES = ("solid_angle", "bbox")
 LARGE_REGION_POLICIES = ("split", "ambient")
@@ -92,7 +97,7 @@ class DetectParams:
     clip_gain, clip_surround: with ``recover="clip-gain"``: a clipped light whose surroundings are darker
         than ``clip_surround`` × the clip level is a lamp, far brighter than the sensor
         could record; its irradiance is scaled by ``clip_gain`` (1 disables; see
-        :func:`expand_clipped_lights` and docs/detect.md for the measured effect).
+        :func:`envlight.clipping.expand_clipped_lights` and docs/detect.md for the measured effect).
     max_lights: keep at most this many regions, ranked by irradiance.
     cct_method: one of :data:`envlight.cct.METHODS`.
     thesis: reproduce the thesis literally (encoded values, plain pixel mean, one round).
@@ -173,7 +178,7 @@ class Light:
     clipped_fraction: float
     label: int
     #: "measured" (∫ L dω of the pixels) or "clip-prior" (an LDR lamp's clipped energy
-    #: scaled by :func:`expand_clipped_lights`), "estimated" (an LDR light's clipped energy
+    #: scaled by :func:`envlight.clipping.expand_clipped_lights`), "estimated" (an LDR light's clipped energy
     #: estimated by :mod:`envlight.recover`); the sun step may set "sky-model".
     irradiance_source: str = "measured"
     #: "sun" for a recognised sun, else None.
@@ -234,18 +239,6 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     rgb = np.asarray(rgb)
     dtype = rgb.dtype if rgb.dtype.kind == "f" else np.float64
     return rgb.astype(dtype, copy=False) @ LUMA_REC709.astype(dtype)
-
-
-#: A pixel is at the clip level when its brightest channel reaches this share of it (8-bit
-#: decoding and float rounding leave clipped values a hair below the level itself).
-CLIP_TOLERANCE = np.float32(0.999)
-
-
-def at_clip_level(pixels: np.ndarray, clip_level: float) -> np.ndarray:
-    """``(H, W) float32`` 1 where the brightest channel of ``pixels`` ``(H, W, 3)`` is at least
-    ``CLIP_TOLERANCE × clip_level`` (a saturated pixel), else 0."""
-    brightest = np.maximum(np.maximum(pixels[..., 0], pixels[..., 1]), pixels[..., 2])  # 14x faster than max(axis=2)
-    return (brightest >= np.float32(clip_level) * CLIP_TOLERANCE).astype(np.float32)
 
 
 def contrast(f: np.ndarray, alpha: float, beta: float, saturate: float | None = None) -> np.ndarray:
@@ -503,52 +496,6 @@ def _split_tiles(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int], siz
     return tile.reshape(-1).astype(np.int32) + 1
 
 
-def expand_clipped_lights(
-    lights: list[Light], luma: np.ndarray, labels: np.ndarray, *, clip_level: float, gain: float, surround: float
-) -> list[Light]:
-    """Restore some of the energy an LDR sensor clipped off isolated lamps (envlight prior).
-
-    An 8-bit photo records a clipped light at the clip level, whatever its real radiance.
-    When the light's surroundings — the ring from 2 to 4 angular radii (at least 0.5°)
-    around its direction — average below ``surround × clip_level``, the light is a
-    self-luminous source in a dark field (a lamp, a softbox), and on the corpus such
-    lights were 7–190× brighter than recorded (median ≈ 20×, docs/detect.md); lights in
-    bright surroundings (windows, sky, sunlit walls) were 1–2×. The irradiance of such a
-    light becomes ``E · (1 + (gain − 1) · f_clip)``, with ``f_clip`` its clipped fraction,
-    and ``irradiance_source`` "clip-prior". Domain: luminance ≥ 0; gain ≥ 1.
-    """
-
-    out = []
-    for light in lights:
-        if light.clipped_fraction <= 0.0:
-            out.append(light)
-            continue
-        level = surround_luminance(luma, labels, light)
-        if level is None or level >= surround * clip_level:
-            out.append(light)
-            continue
-        factor = 1.0 + (gain - 1.0) * light.clipped_fraction
-        out.append(replace(light, irradiance=tuple(float(c) * factor for c in light.irradiance), irradiance_source="clip-prior"))  # type: ignore[arg-type]
-    return out
-
-
-def surround_luminance(luma: np.ndarray, labels: np.ndarray, light: Light) -> float | None:
-    """Solid-angle mean luminance of a light's surroundings: the ring from 2 to 4 angular
-    radii (the radius at least 0.5°) around its direction, without its own region
-    (``labels == light.label``); None when the ring holds no pixel. ``luma``, ``labels``:
-    ``(H, W)`` at the resolution the light was detected at."""
-    h, w = labels.shape
-    radius = np.radians(max(light.angular_radius_deg, 0.5))
-    outer = min(4.0 * radius, np.pi)
-    rows, cols, cosine = cone_cosines(np.asarray(light.direction), outer, h, w)  # the pixels the outer ring can reach
-    window = np.ix_(rows, cols)
-    ring = (cosine < np.cos(2 * radius)) & (cosine > np.cos(outer)) & (labels[window] != light.label)
-    if not ring.any():
-        return None
-    omega = row_solid_angles(h, w)[rows, None] * ring
-    return float(np.sum(luma[window] * omega) / np.sum(omega))
-
-
 def _touching_labels(labels: np.ndarray, regions: np.ndarray) -> dict[int, int]:
     """For each region of ``regions`` 8-adjacent (across the seam too) to a labelled pixel
     of ``labels``, the smallest such label."""
@@ -652,30 +599,6 @@ def light_properties(
     return lights
 
 
-def estimates_clipped(params: DetectParams, clip_level: float | None) -> bool:
-    """Whether :func:`detect` estimates the energy of clipped lights: LDR input (a clip
-    level), ``params.recover`` "prior", not ``params.thesis``."""
-    return clip_level is not None and params.recover == "prior" and not params.thesis
-
-
-def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: float | None, clipped: np.ndarray | None,
-                       recover: RecoverParams | None = None, valid: np.ndarray | None = None) -> RecoverResult | None:
-    """The clipped-light estimate :func:`detect` applies (:func:`envlight.recover.recover_clipped`,
-    in the image's units), or None where it does not apply: HDR input, ``params.thesis``,
-    ``params.recover`` other than "prior". ``valid``: known pixels of a partial panorama."""
-    if not estimates_clipped(params, clip_level):
-        return None
-    from dataclasses import replace as replace_field
-
-    from envlight.recover import RecoverParams, recover_clipped
-
-    if clipped is None:
-        clipped = at_clip_level(image, clip_level)
-    level = np.float32(clip_level)
-    result = recover_clipped(image / level if level != 1.0 else image, clipped, recover or RecoverParams(), valid=valid)
-    return result if level == 1.0 or result.image is image else replace_field(result, image=result.image * level)
-
-
 def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_level: float | None = None, clipped: np.ndarray | None = None,
            valid: np.ndarray | None = None, recover: RecoverParams | None = None, recovered: RecoverResult | None = None) -> DetectResult:
     """Detect the light sources and ambient light of a panorama.
@@ -693,7 +616,7 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
 
     ``recover``: the :class:`envlight.recover.RecoverParams` of ``params.recover="prior"``
     (None = defaults): an LDR image's clipped blobs get their estimated energy before the
-    regions are found (:func:`recover_for_detect`), and the lights holding them say so
+    regions are found (:func:`envlight.clipping.recover_for_detect`), and the lights holding them say so
     (``irradiance_source`` "estimated", ``irradiance_range``, ``cues``, ``kind`` "sun");
     ``recovered``: that estimate already made for this ``image`` (not made again; made
     before ``valid`` zeroes the unknown area, which is zeroed in it too).
@@ -729,8 +652,6 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     count = int(candidates.max()) if candidates.size else 0
     lights = light_properties(image, luma, candidates, count, clipped=clipped, cct_method=None)  # CCT of the kept ones below
     if recovered is not None:
-        from envlight.recover import annotate_lights
-
         lights = annotate_lights(lights, candidates, recovered, measured_luma, luma)
     if clip_level is not None and params.recover == "clip-gain" and params.clip_gain > 1.0:
         lights = expand_clipped_lights(lights, luma, candidates, clip_level=clip_level, gain=params.clip_gain, surround=params.clip_surround)
@@ -747,12 +668,10 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
             if rank == 0:
                 record["accepted"] = False
                 record["reason"] = f"beyond max_lights={params.max_lights} by irradiance"
-    kept = [_with_label(light, rank) for rank, light in enumerate(kept, start=1)]
+    kept = [replace(light, label=rank) for rank, light in enumerate(kept, start=1)]
     weight = (labels == 0).astype(np.float32)
     ambient_image, ambient_luma = image, luma
     if valid is not None:
-        from envlight.metadata import fill_unknown
-
         ambient_image = fill_unknown(image, valid, labels == 0)
         ambient_luma = luminance(ambient_image)
     ambient = Ambient(
@@ -763,33 +682,3 @@ def detect(image: np.ndarray, params: DetectParams = DetectParams(), *, clip_lev
     radiance = image if recovered is not None and recovered.estimates else None
     return DetectResult(lights=tuple(kept), ambient=ambient, labels=labels, stages=stages, params=params, radiance=radiance)
 
-
-def _with_label(light: Light, label: int) -> Light:
-
-    return replace(light, label=label)
-
-
-def analysis_image(
-    pixels: np.ndarray, width: int | None, *, clip_level: float | None = None, clipped: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """Area-downsample a panorama to ``width`` columns (keeping 2:1 rows) for analysis.
-
-    Area averaging preserves each region's integral ``Σ L Ω`` (irradiance) and the mean,
-    so detection at 2048 columns loses direction precision (0.18°/px) but not energy.
-    Returns ``(image, clipped)``: ``clipped`` is the per-pixel fraction of source pixels at
-    ``clip_level``, or the given ``clipped`` map (at the input's size, e.g. a merged
-    bracket's pixels clipped in every frame) area-downsampled alike; None for an HDR without
-    one. ``width=None`` or ≥ the input width keeps full size; a ``clipped`` map given with
-    such an image is passed through.
-    """
-    h, w = pixels.shape[:2]
-    if clipped is not None and (width is None or width >= w):
-        return pixels, clipped  # already reduced by the loader (io.read_panorama max_width)
-    if clipped is None and clip_level is not None:
-        clipped = at_clip_level(pixels, clip_level)
-    if width is None or width >= w:
-        return pixels, clipped
-    small = np.ascontiguousarray(area_downsample(pixels, width), dtype=np.float32)
-    if small.ndim == 2:
-        small = small[:, :, None]
-    return small, None if clipped is None else area_downsample(clipped, width)

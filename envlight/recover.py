@@ -152,7 +152,7 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
     """One blob's cues and centres (:func:`clipped_blobs`), from a window around it."""
     import cv2
 
-    from envlight.detect import CLIP_TOLERANCE
+    from envlight.clipping import CLIP_TOLERANCE
     from envlight.frame import pixel_to_direction
 
     h, w = labels.shape

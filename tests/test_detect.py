@@ -7,7 +7,7 @@ import pytest
 from conftest import RTOL, rtol
 from synthetic import SyntheticLight, render_lights
 
-from envlight import detect
+from envlight import clipping, detect
 from envlight.detect import DetectParams
 from envlight.evaluate import brute_force_irradiance, fibonacci_normals, relative_rmse, rig_irradiance
 from envlight.frame import angular_distance_deg, row_solid_angles
@@ -225,7 +225,7 @@ def test_thesis_mode_runs_on_encoded_values():
 
 def test_analysis_image_preserves_energy():
     image, _ = render_lights(SCENE[:1], 256, 512)
-    small, clipped = detect.analysis_image(image, 128)
+    small, clipped = clipping.analysis_image(image, 128)
     assert small.shape == (64, 128, 3) and clipped is None
     flux = lambda im: np.sum(im * row_solid_angles(*im.shape[:2])[:, None, None], axis=(0, 1))  # noqa: E731
     np.testing.assert_allclose(flux(small), flux(image), rtol=2e-3)
@@ -233,7 +233,7 @@ def test_analysis_image_preserves_energy():
     # area-downsampled with the image: the clipped fraction of each analysis pixel
     mask = np.zeros((256, 512), np.float32)
     mask[10:14, 20:22] = 1.0
-    small, clipped = detect.analysis_image(image, 128, clipped=mask)
+    small, clipped = clipping.analysis_image(image, 128, clipped=mask)
     assert clipped.shape == (64, 128) and clipped[2:4, 5].tolist() == [0.25, 0.25] and clipped.sum() == mask.sum() / 16
 
 

@@ -351,7 +351,7 @@ def test_corpus_detect_end_to_end(tmp_path, capsys):
     [((64, 128), 64), ((64, 128), 8), ((96, 192), 64), ((60, 120), 64), ((60, 120), 8)],  # one strip; 8 strips
 )  # (threads); factor 6: strips of 60 rows, the last one short; a non-integer factor: across, then down
 def test_loader_downsample_matches_decode_then_resize(tmp_path, monkeypatch, size, strip_rows):
-    from envlight.detect import analysis_image
+    from envlight.clipping import analysis_image
 
     monkeypatch.setattr(io, "STRIP_ROWS", strip_rows)
     rng = np.random.default_rng(3)

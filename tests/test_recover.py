@@ -15,7 +15,8 @@ from synthetic import sunny_scene, textured_background
 
 from envlight import io
 from envlight.capture import CaptureParams, exposure_scale, photograph
-from envlight.detect import LUMA_REC709, DetectParams, at_clip_level, detect, luminance
+from envlight.clipping import at_clip_level
+from envlight.detect import LUMA_REC709, DetectParams, detect, luminance
 from envlight.effects import apply_effects
 from envlight.frame import angular_distance_deg, azimuth_elevation_to_direction, pixel_to_direction, row_solid_angles
 from envlight.jobs import DetectJob, detect_panorama
