@@ -31,9 +31,7 @@ import numpy as np
 from envlight.ambient import mean_luminance, sh_project
 from envlight.cct import METHODS as CCT_METHODS
 from envlight.cct import CCTResult, correlated_colour_temperature
-from envlight.clipping import analysis_image as analysis_image  # re-exported: envlight.jobs imports it from here
 from envlight.clipping import at_clip_level, expand_clipped_lights, recover_for_detect
-from envlight.clipping import estimates_clipped as estimates_clipped  # re-exported: envlight.jobs imports it from here
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     FRAME,

@@ -97,7 +97,7 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetada
 def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata | None) -> Detection:
     """:func:`detect_photo`, then the adaptive effects and the compass on its document."""
     prepare_detection().result()
-    from envlight.detect import estimates_clipped
+    from envlight.clipping import estimates_clipped
     from envlight.effects import EffectsParams, apply_effects, prepare_scoring
     from envlight.sun import orient_lights
 
@@ -143,7 +143,8 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
     sun's energy and adds world directions when a heading is known. ``score``: if given, starts
     the adaptive step's truth of the radiance detection measures beside detection."""
-    from envlight.detect import detect, recover_for_detect
+    from envlight.clipping import recover_for_detect
+    from envlight.detect import detect
     from envlight.metadata import PhotoMetadata
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
@@ -186,7 +187,7 @@ def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetad
     A partial panorama (``metadata.crop``) is placed in its full canvas with its clip map
     and a ``valid`` mask; ``reference`` is what the document's pixel coordinates refer to
     (the canvas then); ``as_loaded``: ``image`` is ``panorama.pixels`` itself."""
-    from envlight.detect import analysis_image, at_clip_level
+    from envlight.clipping import analysis_image, at_clip_level
     from envlight.metadata import place_in_canvas
 
     clip_level = panorama.clip_level
