@@ -83,8 +83,7 @@ JOB = DetectJob(read_metadata=False)
 
 
 def panorama(pixels: np.ndarray) -> io.Panorama:
-    return io.Panorama(pixels=pixels, path="bench.exr", kind="hdr", linearised=True, bit_depth=32, clip_level=None,
-                       nonfinite_pixels=0, negative_pixels=0)
+    return io.Panorama.from_array(pixels, path="bench.exr")
 
 
 def well_exposed(frames: list[np.ndarray]) -> np.ndarray:
@@ -432,8 +431,7 @@ def pseudo(quality: int) -> None:
             y = x @ LUMA
             return float(y.max() / max(float(np.median(y)), 1e-12))
 
-        ldr_panorama = io.Panorama(pixels=ldr, path="ldr.jpg", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0,
-                                   nonfinite_pixels=0, negative_pixels=0)
+        ldr_panorama = io.Panorama.from_array(ldr, kind="ldr", path="ldr.jpg")
         _, _, document = detect_panorama(ldr_panorama, JOB)
         errors = [relative_rmse(rig_irradiance(document, NORMALS), truth_e)]
         errors += [rig_error(hdr.bracket_panorama(results[k]), truth_e)[0] for k in ("thesis", "srgb", "bracket")]

@@ -43,8 +43,11 @@ from typing import Any
 
 import numpy as np
 
+from envlight import io
+from envlight.align import align_frames
 from envlight.errors import ImageShapeError, ParameterError, check_choice, check_range
 from envlight.frame import LUMA_REC709
+from envlight.io.merged import saturation_attributes
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
 
 CODES = 256
@@ -202,20 +205,15 @@ class HDRResult:
         return record
 
     def attributes(self) -> dict[str, str]:
-        """String attributes for the EXR header (units, method, times, clipped value)."""
-        from envlight.io import CLIPPED_VALUE_ATTRIBUTE
-
-        times = ",".join(f"{t:.7g}" for t in self.exposure_times)
+        """String attributes for the EXR header: units, mode, method, response, times and the
+        saturation attributes of :mod:`envlight.io.merged` (clipped value and fraction)."""
         return {
             "envlight:stage": "hdr",
             "envlight:units": UNITS,
-            "envlight:hdr_mode": self.mode,
             "envlight:merge_method": self.method,
             "envlight:response": self.response_kind,
-            "envlight:exposure_times_s": times,
-            CLIPPED_VALUE_ATTRIBUTE: ",".join(f"{v:.7g}" for v in self.clipped_value),
-            "envlight:clipped_fraction": f"{self.clipped_fraction:.6g}",
-        }
+            "envlight:exposure_times_s": ",".join(f"{t:.7g}" for t in self.exposure_times),
+        } | saturation_attributes(self.mode, self.clipped_value, self.clipped_fraction)
 
 
 # --------------------------------------------------------------------------- responses
@@ -343,51 +341,6 @@ def _check_frames(frames: Sequence[np.ndarray]) -> list[np.ndarray]:
         if a.shape != first:
             raise ImageShapeError(f"frame {i} is {a.shape[1]}x{a.shape[0]} but frame 1 is {first[1]}x{first[0]}; all frames must share one size")
     return out
-
-
-# --------------------------------------------------------------------------- alignment
-
-
-def shift_frame(frame: np.ndarray, dx: int, dy: int) -> np.ndarray:
-    """Translate a panorama by ``(dx, dy)`` pixels: columns wrap (azimuth is periodic),
-    rows repeat the edge row (``new[y, x] = old[y − dy, x − dx]``)."""
-    out = np.roll(frame, int(dx), axis=1) if dx else frame
-    if dy:
-        rows = np.clip(np.arange(frame.shape[0]) - int(dy), 0, frame.shape[0] - 1)
-        out = out[rows]
-    return np.ascontiguousarray(out)
-
-
-def align_frames(frames: Sequence[np.ndarray], times: np.ndarray, *, max_bits: int = 6) -> tuple[list[np.ndarray], list[tuple[int, int]]]:
-    """Align frames by median threshold bitmaps (Ward 2003, ``cv2.createAlignMTB``).
-
-    Each frame is aligned to its neighbour in exposure order, shifts accumulating outward
-    from the middle exposure (MTBs of exposures many stops apart share too little
-    structure to compare directly). Translation only; returns (frames, shifts).
-    """
-    import cv2
-
-    order = [int(i) for i in np.argsort(times, kind="stable")]
-    grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    # OpenCV's pyramid needs 2^max_bits pixels on the shorter side: smaller frames failed
-    # an assertion, or crashed the process (1×1), so fewer levels are used for them.
-    side = min(grey[0].shape[:2])
-    if side < 2:
-        raise ImageShapeError(f"frames of {grey[0].shape[1]}x{grey[0].shape[0]} are too small to align (2 pixels a side at least)")
-    mtb = cv2.createAlignMTB(max_bits=min(max_bits, side.bit_length() - 1), exclude_range=4, cut=True)
-    shifts: dict[int, tuple[int, int]] = {}
-    middle = len(order) // 2
-    shifts[order[middle]] = (0, 0)
-    for step in (1, -1):
-        k = middle + step
-        while 0 <= k < len(order):
-            previous, current = order[k - step], order[k]
-            dx, dy = (int(v) for v in mtb.calculateShift(grey[previous], grey[current]))
-            px, py = shifts[previous]
-            shifts[current] = (px + dx, py + dy)
-            k += step
-    aligned = [shift_frame(f, *shifts[i]) for i, f in enumerate(frames)]
-    return aligned, [shifts[i] for i in range(len(frames))]
 
 
 # --------------------------------------------------------------------------- merging
@@ -697,17 +650,10 @@ def pseudo_hdr_panorama(panorama: Any, params: PseudoHDRParams = PseudoHDRParams
     return replace(panorama, pixels=result.radiance, linearised=True, clip_level=None)
 
 
-def bracket_panorama(result: HDRResult, path: str = "merged.exr") -> Any:
-    """The :class:`envlight.io.Panorama` that ``envlight hdr``'s EXR of ``result`` reads back
-    as: the radiance as HDR with the saturation rule of the reader
-    (:func:`envlight.io.with_merge_saturation` on :meth:`HDRResult.attributes`). So detection
-    in memory treats the merge as on file: a clipped sun may get the sky model, and the
-    adaptive rig is not fitted to lower bounds."""
-    from envlight.io import Panorama, with_merge_saturation
-
-    panorama = Panorama(pixels=result.radiance, path=path, kind="hdr", linearised=True, bit_depth=32, clip_level=None,
-                        nonfinite_pixels=0, negative_pixels=0)
-    return with_merge_saturation(panorama, result.attributes())
+def bracket_panorama(result: HDRResult, path: str = "merged.exr") -> io.Panorama:
+    """The :class:`envlight.io.Panorama` that the float EXR of ``result`` reads back as
+    (:func:`envlight.io.merged.merged_panorama`: its saturation as the reader takes it)."""
+    return io.merged_panorama(result.radiance, result.mode, result.clipped_value, path)
 
 
 # --------------------------------------------------------------------------- simulation

@@ -520,9 +520,10 @@ PSEUDO_HDR_NAME = "hdr.exr"
 
 def pseudo_hdr_stage(*, allow_aspect: bool = False, max_pixels: int = io.DEFAULT_MAX_PIXELS) -> StageRun:
     """The thesis's §4.4 stage of ``envlight run``: an LDR input's pseudo-HDR as
-    ``OUTDIR/<stem>/hdr.exr`` (float, radiance units in the header); an HDR input is
+    ``OUTDIR/<stem>/hdr.exr`` (float), written by :func:`envlight.io.write_merge` as
+    ``envlight hdr`` writes it (the same header attributes; no mask); an HDR input is
     already HDR and gets no artefact."""
-    from envlight.hdr import UNITS, PseudoHDRParams, pseudo_hdr_panorama
+    from envlight.hdr import PseudoHDRParams, panorama_codes, pseudo_hdr
     from envlight.rig import params_to_dict
 
     params = PseudoHDRParams()
@@ -533,8 +534,7 @@ def pseudo_hdr_stage(*, allow_aspect: bool = False, max_pixels: int = io.DEFAULT
             (folder / PSEUDO_HDR_NAME).unlink(missing_ok=True)  # a stale one would feed the cube map
             return []
         target = folder / PSEUDO_HDR_NAME
-        attributes = {"envlight:stage": "pseudo-hdr (thesis 4.4)", "envlight:units": UNITS}
-        io.write_exr(target, pseudo_hdr_panorama(panorama, params).pixels, dtype="float", attributes=attributes)
+        io.write_merge(target, pseudo_hdr(panorama_codes(panorama), params), [path], stage="pseudo-hdr (thesis 4.4)")
         return [target]
 
     return StageRun("pseudo_hdr", params_to_dict(params), execute)

@@ -162,7 +162,7 @@ def test_lights_plus_sh_reproduce_diffuse_irradiance(scene):
     from envlight.rig import rig_document
 
     image, _, result = scene
-    panorama = Panorama(image, "synthetic", "hdr", True, 32, None, 0, 0)
+    panorama = Panorama.from_array(image, path="synthetic")
     normals = fibonacci_normals(600)
     truth = brute_force_irradiance(image, normals)  # brute force over every pixel
     estimate = rig_irradiance(rig_document(result, panorama), normals)

@@ -452,7 +452,7 @@ def test_gltf_passes_khronos_validator(tmp_path, gltf_validator, corpus):
         files.append(tmp_path / f"{name}.gltf")
         files[-1].write_text(export.export_text(rig, "gltf"))
     for name in ("sunrise", "interior"):
-        pano = Panorama(corpus[name], f"{name}.exr", "hdr", True, 32, None, 0, 0)
+        pano = Panorama.from_array(corpus[name], path=f"{name}.exr")
         _, _, document = detect_panorama(pano, DetectJob(analysis_width=512))
         files.append(tmp_path / f"{name}.gltf")
         files[-1].write_text(export.export_text(document, "gltf"))

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envlight import hdr, io
+from envlight import align, hdr, io
 from envlight.errors import ImageShapeError, ParameterError
 from tests.clitools import run_cli as _run
 
@@ -238,15 +238,15 @@ def test_calibration_close_to_srgb_and_degenerate_fallback():
 def test_shift_frame_wraps_azimuth_and_align_recovers_shift(corpus):
     scene = cv2.resize(corpus["forest"], (256, 128), interpolation=cv2.INTER_AREA)
     frames, times = hdr.simulate_bracket(scene, [-2, 0, 2], scale=hdr.mid_grey_scale(scene))
-    moved = hdr.shift_frame(frames[2], 5, 3)
+    moved = align.shift_frame(frames[2], 5, 3)
     np.testing.assert_array_equal(moved[10, 5:], frames[2][7, :-5])
     np.testing.assert_array_equal(moved[10, :5], frames[2][7, -5:])  # columns wrap
     np.testing.assert_array_equal(moved[:3], np.repeat(frames[2][:1], 3, axis=0))  # rows repeat the edge
-    aligned, shifts = hdr.align_frames([frames[0], frames[1], moved], times)
+    aligned, shifts = align.align_frames([frames[0], frames[1], moved], times)
     assert shifts == [(0, 0), (0, 0), (-5, -3)]
     np.testing.assert_array_equal(aligned[2][3:-3], frames[2][3:-3])
-    early = hdr.shift_frame(frames[0], -7, 2)  # the shortest exposure, aligned through its neighbour
-    assert hdr.align_frames([early, frames[1], frames[2]], times)[1] == [(7, -2), (0, 0), (0, 0)]
+    early = align.shift_frame(frames[0], -7, 2)  # the shortest exposure, aligned through its neighbour
+    assert align.align_frames([early, frames[1], frames[2]], times)[1] == [(7, -2), (0, 0), (0, 0)]
     merged = hdr.merge_bracket([early, frames[1], moved], times, hdr.MergeParams(align=True))
     assert merged.shifts == ((7, -2), (0, 0), (-5, -3))
 
@@ -277,12 +277,12 @@ def test_pseudo_hdr_panorama_keeps_hdr_and_replaces_ldr():
 
     codes = np.random.default_rng(1).integers(0, 256, (16, 32, 3), dtype=np.uint8)
     pixels = srgb_decode_table(8)[codes]
-    ldr = io.Panorama(pixels=pixels, path="x.png", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0, nonfinite_pixels=0, negative_pixels=0)
+    ldr = io.Panorama.from_array(pixels, kind="ldr", path="x.png")
     np.testing.assert_array_equal(hdr.panorama_codes(ldr), codes)  # exact re-encoding of 8-bit input
     out = hdr.pseudo_hdr_panorama(ldr)
     assert out.clip_level is None and out.kind == "ldr" and out.pixels.shape == pixels.shape
     assert np.isfinite(out.pixels).all() and not np.array_equal(out.pixels, pixels)
-    hdr_pano = io.Panorama(pixels=pixels, path="x.exr", kind="hdr", linearised=True, bit_depth=32, clip_level=None, nonfinite_pixels=0, negative_pixels=0)
+    hdr_pano = io.Panorama.from_array(pixels, path="x.exr")
     assert hdr.pseudo_hdr_panorama(hdr_pano) is hdr_pano
 
 
@@ -410,6 +410,27 @@ def test_cli_errors_name_the_files(tmp_path, bracket_files, capsys):
     assert code == 2 and "not both" in err
 
 
+def test_run_and_hdr_write_the_same_header_and_pixels_for_one_photo(tmp_path, capsys):
+    """``envlight run``'s hdr.exr and ``envlight hdr``'s pseudo-HDR of the same photo come from
+    one writer: the same header attribute names (the photo's metadata carried by both) and
+    the same pixels."""
+    from test_metadata import gpano_xmp, write_jpeg
+
+    codes = np.random.default_rng(2).integers(0, 256, (16, 32, 3), dtype=np.uint8)
+    codes[2:4, 5:9] = 255  # clipped in the input
+    photo = write_jpeg(tmp_path / "p.jpg", codes, xmp=gpano_xmp({"ProjectionType": "equirectangular", "PoseHeadingDegrees": 10.0}))
+    code, _, err = _run(["run", str(photo), "-o", str(tmp_path / "run"), "--quality", "fast"], capsys)
+    assert code == 0, err
+    code, _, err = _run(["hdr", str(photo), "-o", str(tmp_path / "hdr.exr"), "--no-mask"], capsys)
+    assert code == 0, err
+    ran, made = io.read_exr_attributes(tmp_path / "run" / "p" / "hdr.exr"), io.read_exr_attributes(tmp_path / "hdr.exr")
+    names = {name for name in made if name.startswith("envlight:")}
+    assert {name for name in ran if name.startswith("envlight:")} == names
+    assert {"envlight:stage", "envlight:clipped_value", "envlight:exposure_times_s", "envlight:xmp", "envlight:inputs"} <= names
+    assert {name: ran[name] for name in names - {"envlight:stage"}} == {name: made[name] for name in names - {"envlight:stage"}}
+    np.testing.assert_array_equal(io.read_panorama(tmp_path / "run" / "p" / "hdr.exr").pixels, io.read_panorama(tmp_path / "hdr.exr").pixels)
+
+
 def test_cli_pseudo_hdr_and_detect_pseudo_flag(tmp_path, bracket_files, capsys):
     out = tmp_path / "p.exr"
     code, _, err = _run(["hdr", bracket_files[2], "-o", str(out)], capsys)
@@ -454,8 +475,7 @@ def test_corpus_jpeg_brackets_radiance_within_10_percent(corpus, bracket):
 
 
 def _hdr_panorama(pixels: np.ndarray) -> io.Panorama:
-    return io.Panorama(pixels=pixels, path="merged.exr", kind="hdr", linearised=True, bit_depth=32, clip_level=None,
-                       nonfinite_pixels=0, negative_pixels=0)
+    return io.Panorama.from_array(pixels, path="merged.exr")
 
 
 @pytest.mark.corpus
@@ -622,8 +642,8 @@ _TAG_VALUES = st.recursive(
 @settings(max_examples=60, deadline=None)
 @given(st.dictionaries(st.text(min_size=1, max_size=10), _TAG_VALUES, max_size=4))
 def test_exif_tags_round_trip_through_json_attributes(tags):
-    # the shapes io._plain gives EXIF values: str, int, finite float, None (a 0/0 rational), bytes and tuples of them
-    assert io._tags_from_json(io._json_tags(tags)) == tags
+    # the shapes io.photo._plain gives EXIF values: str, int, finite float, None (a 0/0 rational), bytes and tuples of them
+    assert io.photo._tags_from_json(io.photo._json_tags(tags)) == tags
 
 
 def test_an_oversized_xmp_packet_is_ignored_in_photos_and_exrs(tmp_path, monkeypatch):
@@ -634,7 +654,7 @@ def test_an_oversized_xmp_packet_is_ignored_in_photos_and_exrs(tmp_path, monkeyp
     exr = tmp_path / "m.exr"
     io.write_exr(exr, np.zeros((4, 8, 3), np.float32), attributes=io.photo_metadata_attributes(io.read_photo_metadata(photo)))
     assert io.read_photo_metadata(exr).xmp == io.read_photo_metadata(photo).xmp == packet
-    monkeypatch.setattr(io, "MAX_XMP_BYTES", len(packet) - 1)  # one rule for both containers
+    monkeypatch.setattr(io.photo, "MAX_XMP_BYTES", len(packet) - 1)  # one rule for both containers
     for path in (photo, exr):
         raw = io.read_photo_metadata(path)
         assert raw.xmp is None and f"XMP packet of {len(packet)} bytes ignored" in raw.problems[-1], path

@@ -100,7 +100,7 @@ def test_radiance_and_exr_downsampled_in_strips_match_the_whole_image(tmp_path, 
     # 80) inside the data once, so a strip must skip a false split.
     from envlight.frame import area_downsample
 
-    monkeypatch.setattr(io, "STRIP_ROWS", 8)
+    monkeypatch.setattr(io.decode, "STRIP_ROWS", 8)
     image = np.random.default_rng(4).gamma(0.5, 2.0, (64, 128, 3)).astype(np.float32)
     cv2.imwrite(str(tmp_path / "g.hdr"), image)  # (as BGR: only whole against strips matters)
     assert (tmp_path / "g.hdr").read_bytes().count(bytes((2, 2, 0, 128))) == 65
@@ -110,7 +110,7 @@ def test_radiance_and_exr_downsampled_in_strips_match_the_whole_image(tmp_path, 
         small = io.read_panorama(tmp_path / name, max_width=columns)
         np.testing.assert_allclose(small.pixels, area_downsample(whole.pixels, columns), rtol=1e-5, atol=1e-6)
         assert small.source_size == (128, 64) and small.pixels.shape == (columns // 2, columns, 3)
-    assert io._read_radiance_small(tmp_path / "g.hdr", columns) is not None  # the strips, not the fallback
+    assert io.decode._read_radiance_small(tmp_path / "g.hdr", columns) is not None  # the strips, not the fallback
 
 
 def test_aspect_ratio_is_checked(tmp_path):
@@ -353,7 +353,7 @@ def test_corpus_detect_end_to_end(tmp_path, capsys):
 def test_loader_downsample_matches_decode_then_resize(tmp_path, monkeypatch, size, strip_rows):
     from envlight.detect import analysis_image
 
-    monkeypatch.setattr(io, "STRIP_ROWS", strip_rows)
+    monkeypatch.setattr(io.decode, "STRIP_ROWS", strip_rows)
     rng = np.random.default_rng(3)
     codes = rng.integers(0, 255, size=(*size, 3), dtype=np.uint8)  # nothing clipped but the patch
     codes[5:9, 10:20] = 255  # a clipped patch across a strip boundary (8-row strips)

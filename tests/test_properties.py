@@ -149,7 +149,7 @@ def test_same_input_gives_byte_identical_lights_json(kind, seed, params):
 
 
 def _lights_and_ambient(image: np.ndarray, params: DetectParams) -> tuple[list, detect.Ambient]:
-    pano = io.Panorama(image, "x.exr", "hdr", True, 32, None, 0, 0)
+    pano = io.Panorama.from_array(image, path="x.exr")
     _, result, _ = detect_panorama(pano, DetectJob(params=params, allow_aspect=True))
     return list(result.lights), result.ambient
 

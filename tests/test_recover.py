@@ -72,8 +72,7 @@ def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
     scene, truth = sunny_scene()
     for capture in (MEAN, GEOMETRIC):
         photo, _ = photo_of(scene, capture)
-        panorama = io.Panorama(pixels=photo, path="<sunny>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0,
-                               nonfinite_pixels=0, negative_pixels=0)
+        panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
         _, _, document = detect_panorama(panorama, DetectJob(images=False, read_metadata=False))
         key = max(document["lights"], key=lambda light: np.dot(light["irradiance"], LUMA_REC709))
         assert key["kind"] == "sun" and key["irradiance_source"] == "estimated"
@@ -222,7 +221,7 @@ def test_apply_effects_decides_on_the_estimated_energy() -> None:
     result = detect(photo, DetectParams(), clip_level=1.0)
     from envlight.rig import rig_document
 
-    panorama = io.Panorama(pixels=photo, path="<p>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0, nonfinite_pixels=0, negative_pixels=0)
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<p>")
     document = rig_document(result, panorama)
     assert apply_effects(document, result.radiance)["effects"]["shadows"]["mode"] == "hard"
 
@@ -234,7 +233,7 @@ def test_exports_carry_the_estimated_sun() -> None:
 
     scene, _ = sunny_scene()
     photo, _ = photo_of(scene, MEAN)
-    panorama = io.Panorama(pixels=photo, path="<sunny>", kind="ldr", linearised=True, bit_depth=8, clip_level=1.0, nonfinite_pixels=0, negative_pixels=0)
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
     document = detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]
     lights = export_gltf(document, ExportParams())["extensions"]["KHR_lights_punctual"]["lights"]
     key = max(lights, key=lambda light: light["intensity"])

@@ -194,7 +194,7 @@ def test_split_tiles_turn_with_the_panorama():
     results = []
     for shift in (0, 5, 17):
         rolled = np.ascontiguousarray(np.roll(image, shift, axis=1))
-        pano = io.Panorama(rolled, "x.exr", "hdr", True, 32, None, 0, 0)
+        pano = io.Panorama.from_array(rolled, path="x.exr")
         _, result, _ = detect_panorama(pano, DetectJob(allow_aspect=True))
         results.append(sorted(round(light.irradiance_luminance, 6) for light in result.lights))
     assert len(results[0]) > 1  # the region was split into tiles
@@ -249,14 +249,14 @@ def test_jpeg_structure_check():
     ok, jpeg = cv2.imencode(".jpg", ldr_image("random", 32, 64)[:, :, ::-1])
     data = jpeg.tobytes()
     complete = np.frombuffer(data, np.uint8)
-    assert io._jpeg_complete(complete)
-    assert io._jpeg_complete(np.frombuffer(data + b"motion-photo trailer \xff\xd8\x00", np.uint8))  # bytes after EOI
-    assert not io._jpeg_complete(np.frombuffer(data[:-2], np.uint8))
+    assert io.decode._jpeg_complete(complete)
+    assert io.decode._jpeg_complete(np.frombuffer(data + b"motion-photo trailer \xff\xd8\x00", np.uint8))  # bytes after EOI
+    assert not io.decode._jpeg_complete(np.frombuffer(data[:-2], np.uint8))
     ok, thumb = cv2.imencode(".jpg", ldr_image("random", 8, 16)[:, :, ::-1])
     app1 = b"\xff\xe1" + (len(thumb.tobytes()) + 8).to_bytes(2, "big") + b"Exif\x00\x00" + thumb.tobytes()
     with_thumb = data[:2] + app1 + data[2:]
-    assert io._jpeg_complete(np.frombuffer(with_thumb, np.uint8))
-    assert not io._jpeg_complete(np.frombuffer(with_thumb[: len(app1) + 200], np.uint8))  # thumbnail EOI only
+    assert io.decode._jpeg_complete(np.frombuffer(with_thumb, np.uint8))
+    assert not io.decode._jpeg_complete(np.frombuffer(with_thumb[: len(app1) + 200], np.uint8))  # thumbnail EOI only
 
 
 def test_exit_code_is_not_swallowed(tmp_path, capsys):
@@ -336,7 +336,7 @@ def test_header_fallback_parsers(tmp_path):
     import cv2
 
     image = ldr_image("random", 8, 16)
-    for suffix, parse in ((".jpg", io._jpeg_header_size), (".png", io._png_header_size), (".tif", io._tiff_header_size)):
+    for suffix, parse in ((".jpg", io.headers._jpeg_header_size), (".png", io.headers._png_header_size), (".tif", io.headers._tiff_header_size)):
         path = tmp_path / f"x{suffix}"
         cv2.imwrite(str(path), image)
         assert parse(path) == (16, 8), suffix

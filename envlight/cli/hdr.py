@@ -137,10 +137,11 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
     out = Path(output) if output else Path(f"{Path(inputs[0]).stem}_hdr.exr")
     if out.suffix.lower() != ".exr":
         raise click.BadParameter(f"{out}: the output must be an .exr file", param_hint="--output")
-    mask_path = out.with_name(f"{out.stem}_clipped.png")
+    mask_path = io.merged.mask_path(out)
     for path in inputs:
         if Path(path).exists() and Path(path).resolve() in (out.resolve(), mask_path.resolve()):
             raise OutputError(f"{out}: would overwrite the input {path}")
+    source: str | None = None  # a pseudo-HDR's times are its schedule's
     try:
         if mode == "pseudo":
             if Path(inputs[0]).suffix.lower() in io.HDR_SUFFIXES:
@@ -152,7 +153,6 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
             except ImageShapeError:  # a 16-bit image is rounded to 8 bits (the thesis works on 8-bit images)
                 codes = panorama_codes(io.read_panorama(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels))
             result = pseudo_hdr(codes, params)
-            source = "pseudo-HDR schedule"
         else:
             params = MergeParams(response=response or "srgb", method=method or "debevec", saturation=saturation, align=align)
             for path in inputs:
@@ -163,20 +163,8 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
             result = merge_bracket(frames, times, params)
     except ParameterError as exc:
         raise click.BadParameter(str(exc)) from None
-    attributes = result.attributes() | {"envlight:inputs": ",".join(Path(p).name for p in inputs), "envlight:times_source": source}
-    metadata_from = None
-    for path in inputs:  # place, time and GPano heading of the first photo that has any (docs/sun.md)
-        carried = io.photo_metadata_attributes(io.read_photo_metadata(path))
-        if carried:
-            attributes |= carried | {"envlight:metadata_from": Path(path).name}
-            metadata_from = str(path)
-            break
-    io.write_exr(out, result.radiance, dtype="half" if half else "float", attributes=attributes)
-    written = [str(out)]
-    if not no_mask:
-        io.write_image(mask_path, (result.clipped * 255).astype("uint8"))
-        written.append(str(mask_path))
-    summary = result.summary() | {"inputs": list(inputs), "times_source": source, "metadata_from": metadata_from, "output": written}
+    written = io.write_merge(out, result, inputs, times_source=source, half=half, mask=not no_mask)
+    summary = result.summary() | written
     if json_out == "-":
         click.echo(io.dumps_json(summary), nl=False)
     elif json_out:
