@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -49,6 +49,7 @@ from envlight.errors import ImageShapeError, ParameterError, check_choice, check
 from envlight.frame import LUMA_REC709
 from envlight.io.merged import saturation_attributes
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
+from envlight.transfer import linear_to_srgb
 
 CODES = 256
 #: Camera response curves (``response=``).
@@ -618,32 +619,26 @@ def pseudo_hdr(codes: np.ndarray, params: PseudoHDRParams = PseudoHDRParams()) -
     schedule = exposure_schedule(params)
     frames = synthetic_exposures(codes, schedule)
     merged = merge_bracket(frames, [e.time for e in schedule], params.merge_params())
-    from dataclasses import replace
-
     source_clipped = (codes >= params.saturation).any(axis=2)
     return replace(merged, clipped=source_clipped, mode="pseudo", params=params, schedule=schedule)
 
 
-def panorama_codes(panorama: Any) -> np.ndarray:
+def panorama_codes(panorama: io.Panorama) -> np.ndarray:
     """The 8-bit sRGB codes of an LDR :class:`envlight.io.Panorama` (uint8 ``(H, W, 3)``).
 
     Linearised pixels are re-encoded (exact for 8-bit input); encoded (``--thesis``)
     pixels are scaled by 255; 16-bit input is rounded to 8 bits, as the thesis works on
     8-bit images.
     """
-    from envlight.transfer import linear_to_srgb
-
     pixels = np.asarray(panorama.pixels, dtype=np.float32)
     encoded = linear_to_srgb(pixels) if panorama.linearised else np.clip(pixels, 0.0, 1.0)
     return np.rint(encoded * np.float32(255.0)).astype(np.uint8)
 
 
-def pseudo_hdr_panorama(panorama: Any, params: PseudoHDRParams = PseudoHDRParams()) -> Any:
+def pseudo_hdr_panorama(panorama: io.Panorama, params: PseudoHDRParams = PseudoHDRParams()) -> io.Panorama:
     """An LDR :class:`envlight.io.Panorama` with its pixels replaced by its pseudo-HDR
     (thesis §4.4, radiance in :data:`UNITS`, no clip level); HDR panoramas are returned
     unchanged. ``kind``/``bit_depth`` keep describing the input file (``input`` record)."""
-    from dataclasses import replace
-
     if panorama.kind != "ldr":
         return panorama
     result = pseudo_hdr(panorama_codes(panorama), params)
@@ -676,7 +671,6 @@ def simulate_bracket(radiance: np.ndarray, evs: Sequence[float], *, scale: float
     estimates ``scale · L``.
     """
     from envlight.capture import jpeg_round_trip
-    from envlight.transfer import linear_to_srgb
 
     base = np.asarray(radiance, dtype=np.float32) * np.float32(scale)
     frames = []

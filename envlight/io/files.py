@@ -1,5 +1,5 @@
-"""Files that are not images' pixels: the atomic writer every artefact goes through, JSON,
-output folders, image lists of a batch, JSON Lines summaries, hashes, bundled tables."""
+"""The atomic writer every artefact goes through (bytes, JSON, PNG/JPEG images), JSON
+reading, output folders, a batch's image lists, JSON Lines summaries, hashes, bundled tables."""
 
 from __future__ import annotations
 

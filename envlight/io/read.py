@@ -130,9 +130,9 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
     that many columns as it is read, so the full-size image never exists (an 8K float EXR:
     a 6 MB strip at a time instead of three 384 MB copies).
 
-    Strips as :func:`_hdr_in_strips` makes them; a merged bracket's saturation
-    (:func:`~envlight.io.merged.with_merge_saturation`) is taken at full size, per strip, and area-reduced with
-    the pixels.
+    Strips as :func:`~envlight.io.decode._hdr_in_strips` makes them; a merged bracket's
+    saturation (:mod:`envlight.io.merged`) is taken at full size, per strip, and
+    area-reduced with the pixels.
     """
     import OpenEXR
 
