@@ -99,9 +99,10 @@ def detect_stage(job: DetectJob) -> Stage:
 
 
 def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
-    """The thesis's §4.4 stage: an LDR input's pseudo-HDR as ``hdr.exr`` (float, radiance
-    units in the header); an HDR input is already HDR and gets no artefact."""
-    from envlight.hdr import UNITS, PseudoHDRParams, pseudo_hdr_panorama  # 10 ms, only when run runs
+    """The thesis's §4.4 stage: an LDR input's pseudo-HDR as ``hdr.exr`` (float), written by
+    :func:`envlight.io.write_merge` as ``envlight hdr`` writes it (the same header attributes;
+    no mask); an HDR input is already HDR and gets no artefact."""
+    from envlight.hdr import PseudoHDRParams, panorama_codes, pseudo_hdr  # 10 ms, only when run runs
 
     params = PseudoHDRParams()
 
@@ -111,8 +112,7 @@ def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
             (folder / PSEUDO_HDR_NAME).unlink(missing_ok=True)  # a stale one would feed the cube map
             return []
         target = folder / PSEUDO_HDR_NAME
-        attributes = {"envlight:stage": "pseudo-hdr (thesis 4.4)", "envlight:units": UNITS}
-        io.write_exr(target, pseudo_hdr_panorama(panorama, params).pixels, dtype="float", attributes=attributes)
+        io.write_merge(target, pseudo_hdr(panorama_codes(panorama), params), [path], stage="pseudo-hdr (thesis 4.4)")
         return [target]
 
     return Stage("pseudo_hdr", params_to_dict(params), execute)
