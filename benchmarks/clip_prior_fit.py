@@ -50,7 +50,7 @@ def collect(folder: Path) -> dict[str, np.ndarray]:
         for capture, params in CAPTURES.items():
             file = folder / f"{name}-{capture}.png"
             io.write_image(file, photograph(truth, params))
-            photo = io.read_panorama(file, max_width=2048)
+            photo = io.read_panorama(file, analysis_width=2048)
             pixels = photo.pixels
             clipped = photo.clipped if photo.clipped is not None else at_clip_level(pixels, 1.0).astype(np.float32)
             h, w = clipped.shape

@@ -59,7 +59,7 @@ def main() -> None:
         for name in SCENES:
             hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr")
             truth = brute_force_irradiance(downsample_truth(hdr.pixels), normals)
-            phone = io.read_panorama(phone_photo(hdr.pixels, Path(tmp) / f"{name}.jpg"), max_width=2048)
+            phone = io.read_panorama(phone_photo(hdr.pixels, Path(tmp) / f"{name}.jpg"), analysis_width=2048)
 
             def error(panorama, job, truth=truth):
                 document = detect_panorama(panorama, job)[2]

@@ -39,29 +39,29 @@ def at_clip_level(pixels: np.ndarray, clip_level: float) -> np.ndarray:
 
 
 def analysis_image(
-    pixels: np.ndarray, width: int | None, *, clip_level: float | None = None, clipped: np.ndarray | None = None
+    pixels: np.ndarray, analysis_width: int | None, *, clip_level: float | None = None, clipped: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Area-downsample a panorama to ``width`` columns (keeping 2:1 rows) for analysis.
+    """Area-downsample a panorama to ``analysis_width`` columns (keeping 2:1 rows) for analysis.
 
     Area averaging preserves each region's integral ``Σ L Ω`` (irradiance) and the mean,
     so detection at 2048 columns loses direction precision (0.18°/px) but not energy.
     Returns ``(image, clipped)``: ``clipped`` is the per-pixel fraction of source pixels at
     ``clip_level``, or the given ``clipped`` map (at the input's size, e.g. a merged
     bracket's pixels clipped in every frame) area-downsampled alike; None for an HDR without
-    one. ``width=None`` or ≥ the input width keeps full size; a ``clipped`` map given with
+    one. ``analysis_width=None`` or ≥ the input width keeps full size; a ``clipped`` map given with
     such an image is passed through.
     """
     h, w = pixels.shape[:2]
-    if clipped is not None and (width is None or width >= w):
-        return pixels, clipped  # already reduced by the loader (io.read_panorama max_width)
+    if clipped is not None and (analysis_width is None or analysis_width >= w):
+        return pixels, clipped  # already reduced by the loader (io.read_panorama analysis_width)
     if clipped is None and clip_level is not None:
         clipped = at_clip_level(pixels, clip_level)
-    if width is None or width >= w:
+    if analysis_width is None or analysis_width >= w:
         return pixels, clipped
-    small = np.ascontiguousarray(area_downsample(pixels, width), dtype=np.float32)
+    small = np.ascontiguousarray(area_downsample(pixels, analysis_width), dtype=np.float32)
     if small.ndim == 2:
         small = small[:, :, None]
-    return small, None if clipped is None else area_downsample(clipped, width)
+    return small, None if clipped is None else area_downsample(clipped, analysis_width)
 
 
 def estimates_clipped(params: DetectParams, clip_level: float | None) -> bool:

@@ -468,12 +468,12 @@ def bound_canvas(metadata: PhotoMetadata, max_pixels: int) -> PhotoMetadata:
 
 
 
-def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, max_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Put a partial photo sphere's image into its full equirect canvas.
 
     The stored image (any size: it may be a scaled copy of the GPano crop) is resized to the
     crop's size at the canvas scale and pasted at (left, top), wrapping across the seam.
-    ``max_width`` caps the canvas width (the crop is scaled with it), so a 16K-wide
+    ``analysis_width`` caps the canvas width (the crop is scaled with it), so a 16K-wide
     ``FullPanoWidthPixels`` does not cost a 16K canvas when detection runs at 2K.
     ``pixels`` may have any number of channels (e.g. RGB + a clipped-fraction plane).
     Returns ``(canvas (H, W, C) float32, valid (H, W) bool)``; unknown pixels are 0 and
@@ -482,8 +482,8 @@ def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, max_width: int | None
     import cv2
 
     scale = 1.0
-    if max_width is not None and crop.full_width > max_width:
-        scale = max_width / crop.full_width
+    if analysis_width is not None and crop.full_width > analysis_width:
+        scale = analysis_width / crop.full_width
     full_w = max(2, int(round(crop.full_width * scale)))
     full_h = max(1, full_w // 2)
     left = int(round(crop.left * scale)) % full_w

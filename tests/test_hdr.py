@@ -538,8 +538,8 @@ def test_merged_exr_reads_back_its_clipped_pixels(tmp_path):
     np.testing.assert_array_equal(panorama.clipped, expected)
     assert panorama.clipped_value == 60.0 and panorama.clip_level is None  # still HDR for detection
     assert panorama.input_record()["clipped_value"] == 60.0
-    # max_width: the mask is area-downsampled with the pixels (fractions)
-    small = io.read_panorama(tmp_path / "m.exr", max_width=8)
+    # analysis_width: the mask is area-downsampled with the pixels (fractions)
+    small = io.read_panorama(tmp_path / "m.exr", analysis_width=8)
     assert small.clipped.shape == (4, 8) and small.clipped.sum() == pytest.approx(expected.sum() / 4)
 
 

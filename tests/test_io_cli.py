@@ -107,7 +107,7 @@ def test_radiance_and_exr_downsampled_in_strips_match_the_whole_image(tmp_path, 
     io.write_exr(tmp_path / "g.exr", image, dtype="float")
     for name in ("g.hdr", "g.exr"):
         whole = io.read_panorama(tmp_path / name)
-        small = io.read_panorama(tmp_path / name, max_width=columns)
+        small = io.read_panorama(tmp_path / name, analysis_width=columns)
         np.testing.assert_allclose(small.pixels, area_downsample(whole.pixels, columns), rtol=1e-5, atol=1e-6)
         assert small.source_size == (128, 64) and small.pixels.shape == (columns // 2, columns, 3)
     assert io.decode._read_radiance_small(tmp_path / "g.hdr", columns) is not None  # the strips, not the fallback
@@ -359,7 +359,7 @@ def test_loader_downsample_matches_decode_then_resize(tmp_path, monkeypatch, siz
     codes = rng.integers(0, 255, size=(*size, 3), dtype=np.uint8)  # nothing clipped but the patch
     codes[5:9, 10:20] = 255  # a clipped patch across a strip boundary (8-row strips)
     cv2.imwrite(str(tmp_path / "p.png"), codes)
-    small = io.read_panorama(tmp_path / "p.png", max_width=32)
+    small = io.read_panorama(tmp_path / "p.png", analysis_width=32)
     full = io.read_panorama(tmp_path / "p.png")
     image, clipped = analysis_image(full.pixels, 32, clip_level=1.0)
     np.testing.assert_allclose(small.pixels, image, rtol=1e-5, atol=1e-6)

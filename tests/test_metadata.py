@@ -205,7 +205,7 @@ def test_place_in_canvas_wraps_the_seam_and_scales() -> None:
     assert canvas.shape == (20, 40, 3) and valid.sum() == 200
     assert valid[5:15, 30:].all() and valid[5:15, :10].all() and not valid[:5].any() and not valid[5:15, 10:30].any()
     np.testing.assert_allclose(canvas[valid], 1.0)
-    small, small_valid = place_in_canvas(stored, crop, max_width=20)
+    small, small_valid = place_in_canvas(stored, crop, analysis_width=20)
     assert small.shape == (10, 20, 3) and small_valid.sum() == 50
 
 

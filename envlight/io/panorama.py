@@ -34,7 +34,7 @@ class Panorama:
     #: file's own (width, height) when ``reduce > 1``.
     reduce: int = 1
     source_size: tuple[int, int] | None = None
-    #: For an LDR image area-downsampled by the loader (``max_width``): the fraction of
+    #: For an LDR image area-downsampled by the loader (``analysis_width``): the fraction of
     #: each pixel's source pixels that were clipped (any channel at the top code), (H, W).
     #: For a merged bracket (an EXR from ``envlight hdr``): 1 where the pixel was clipped
     #: in every frame (:func:`envlight.io.merged.with_merge_saturation`), its radiance only a lower bound.

@@ -37,7 +37,7 @@ def read_panorama(
     allow_aspect: bool = False,
     max_pixels: int = DEFAULT_MAX_PIXELS,
     reduce: int = 1,
-    max_width: int | None = None,
+    analysis_width: int | None = None,
 ) -> Panorama:
     """Read a panorama file into the envlight array convention.
 
@@ -56,7 +56,7 @@ def read_panorama(
     downsample of the full decode (measured in docs/accuracy.md). ``Panorama.source_size``
     keeps the file's size.
 
-    ``max_width``: area-downsample to at most this many columns while decoding (linear
+    ``analysis_width``: area-downsample to at most this many columns while decoding (linear
     light is averaged, so each region's irradiance is kept); 8-bit images are linearised
     and reduced in strips of rows, so the full-size float image never exists (a quarter
     of the memory and time of decode-then-resize at 8K), and ``Panorama.clipped`` holds
@@ -70,26 +70,26 @@ def read_panorama(
     width, height = _checked_size(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
     # an image that will be downsampled keeps OpenCV's BGR order until it is small
     exr = path.suffix.lower() == ".exr"
-    bgr = not exr and max_width is not None and -(-width // reduce) > max_width
-    if exr:  # read in strips of scanlines, area-downsampled as it is read (max_width)
-        panorama = _read_exr(path, max_width)
+    bgr = not exr and analysis_width is not None and -(-width // reduce) > analysis_width
+    if exr:  # read in strips of scanlines, area-downsampled as it is read (analysis_width)
+        panorama = _read_exr(path, analysis_width)
         return dataclasses.replace(panorama, source_size=(width, height)) if panorama.width < width else panorama
-    if path.suffix.lower() in (".hdr", ".pic") and max_width is not None and width > max_width:
-        small_hdr = _read_radiance_small(path, max_width)  # None: decoded whole below
+    if path.suffix.lower() in (".hdr", ".pic") and analysis_width is not None and width > analysis_width:
+        small_hdr = _read_radiance_small(path, analysis_width)  # None: decoded whole below
         if small_hdr is not None:
             return dataclasses.replace(small_hdr, source_size=(width, height))
     raw = _read_with_cv2(path, reduce=reduce, bgr=bgr)
     expected = (-(-height // reduce), -(-width // reduce))  # libjpeg rounds scaled sizes up
     if raw.shape[:2] != expected:
         raise InputError(f"{path}: decoded size {raw.shape[1]}x{raw.shape[0]} differs from header {width}x{height}")
-    small = max_width is not None and raw.shape[1] > max_width
+    small = analysis_width is not None and raw.shape[1] > analysis_width
     if small and raw.dtype in (np.uint8, np.uint16):
-        panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=max_width, bgr=bgr)
+        panorama = _to_small_panorama(raw, str(path), linearise=linearise, width=analysis_width, bgr=bgr)
     else:
         panorama = _to_panorama(raw, str(path), linearise=linearise)
         del raw
         if small:
-            panorama = _area_downsampled(panorama, max_width)
+            panorama = _area_downsampled(panorama, analysis_width)
         if bgr:  # a float Radiance HDR decoded for downsampling: its channels reversed once small
             panorama = dataclasses.replace(panorama, pixels=np.ascontiguousarray(panorama.pixels[:, :, ::-1]))
     if small or reduce > 1:

@@ -201,7 +201,7 @@ def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetad
         at_clip = at_clip_level(planes, clip_level)
     if at_clip is not None:
         planes = np.concatenate([planes, at_clip[:, :, None]], axis=2)
-    canvas, valid = place_in_canvas(planes, metadata.crop, max_width=canvas_width(metadata.crop, planes.shape[:2], job.analysis_width))
+    canvas, valid = place_in_canvas(planes, metadata.crop, analysis_width=canvas_width(metadata.crop, planes.shape[:2], job.analysis_width))
     image = np.ascontiguousarray(canvas[:, :, :3])
     clipped = np.ascontiguousarray(canvas[:, :, 3]) if at_clip is not None else None
     full = np.broadcast_to(np.zeros((1, 1, 3), np.float32), (metadata.crop.full_height, metadata.crop.full_width, 3))
@@ -269,7 +269,7 @@ def read_for_job(path: str | Path, job: DetectJob, *, reduced: bool = True) -> i
     """Read an input the way ``job`` asks (linearised or not, reduced JPEG decode or not);
     with ``reduced`` the loader already area-downsamples to ``analysis_width``."""
     return io.read_panorama(path, linearise=not job.params.thesis, **job.limits.read_options(),
-                            reduce=decode_reduction(path, job), max_width=job.analysis_width if reduced else None)
+                            reduce=decode_reduction(path, job), analysis_width=job.analysis_width if reduced else None)
 
 
 @dataclass(frozen=True)
