@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from envlight.ambient import SH_BAND_FACTORS, SH_CONSTANTS, sh_basis
 from envlight.errors import InputError, ParameterError, check_choice, check_range
@@ -52,12 +53,12 @@ FRAME_MATRICES: dict[str, np.ndarray] = {
 }
 
 
-def _apply(matrix: np.ndarray, direction: Any) -> np.ndarray:
+def _apply(matrix: np.ndarray, direction: ArrayLike) -> np.ndarray:
     d = np.asarray(direction, dtype=np.float64)
     return d @ matrix.T
 
 
-def to_gltf(direction: Any) -> np.ndarray:
+def to_gltf(direction: ArrayLike) -> np.ndarray:
     """envlight-v1 → glTF 2.0 scene coordinates: the identity.
 
     glTF is y-up, right-handed (spec §3.4, "+Y up, +Z forward" of an asset); envlight-v1 is
@@ -67,7 +68,7 @@ def to_gltf(direction: Any) -> np.ndarray:
     return _apply(FRAME_MATRICES["gltf"], direction)
 
 
-def to_threejs(direction: Any) -> np.ndarray:
+def to_threejs(direction: ArrayLike) -> np.ndarray:
     """envlight-v1 ``(x, y, z)`` → three.js world ``(−z, y, x)`` (a 90° turn about +y).
 
     three.js ``EquirectangularReflectionMapping`` samples ``u = atan2(d.z, d.x)/2π + 0.5``,
@@ -79,7 +80,7 @@ def to_threejs(direction: Any) -> np.ndarray:
     return _apply(FRAME_MATRICES["threejs"], direction)
 
 
-def to_unity(direction: Any) -> np.ndarray:
+def to_unity(direction: ArrayLike) -> np.ndarray:
     """envlight-v1 ``(x, y, z)`` → Unity world ``(−z, y, −x)`` (left-handed, y up).
 
     Unity's ``Skybox/Panoramic`` shader (latitude-longitude layout, rotation 0) samples
@@ -90,7 +91,7 @@ def to_unity(direction: Any) -> np.ndarray:
     return _apply(FRAME_MATRICES["unity"], direction)
 
 
-def to_blender(direction: Any) -> np.ndarray:
+def to_blender(direction: ArrayLike) -> np.ndarray:
     """envlight-v1 ``(x, y, z)`` → Blender world ``(−z, −x, y)`` (z up, right-handed).
 
     Cycles/EEVEE's Environment Texture (equirectangular, no Mapping rotation) samples
@@ -103,7 +104,7 @@ def to_blender(direction: Any) -> np.ndarray:
     return _apply(FRAME_MATRICES["blender"], direction)
 
 
-def to_arcore(direction: Any) -> np.ndarray:
+def to_arcore(direction: ArrayLike) -> np.ndarray:
     """envlight-v1 → ARCore world coordinates: the identity.
 
     ARCore's world frame is OpenGL-style: y up (gravity aligned), right-handed, the camera
@@ -114,7 +115,7 @@ def to_arcore(direction: Any) -> np.ndarray:
     return _apply(FRAME_MATRICES["arcore"], direction)
 
 
-FRAME_CONVERSIONS: dict[str, Callable[[Any], np.ndarray]] = {
+FRAME_CONVERSIONS: dict[str, Callable[[ArrayLike], np.ndarray]] = {
     "gltf": to_gltf,
     "threejs": to_threejs,
     "unity": to_unity,
@@ -123,7 +124,7 @@ FRAME_CONVERSIONS: dict[str, Callable[[Any], np.ndarray]] = {
 }
 
 
-def from_target(target: str, direction: Any) -> np.ndarray:
+def from_target(target: str, direction: ArrayLike) -> np.ndarray:
     """Inverse of ``to_<target>``: target world coordinates → envlight-v1 (``Mᵀ``, M orthogonal)."""
     check_choice("target", target, FRAME_MATRICES)
     return _apply(FRAME_MATRICES[target].T, direction)
@@ -132,7 +133,7 @@ def from_target(target: str, direction: Any) -> np.ndarray:
 # --------------------------------------------------------------------------- SH and rotations
 
 
-def sh_transform_matrix(matrix: Any, *, samples: int = 64) -> np.ndarray:
+def sh_transform_matrix(matrix: ArrayLike, *, samples: int = 64) -> np.ndarray:
     """9×9 ``S`` with ``Σ_i (S c)_i Y_i(M n) = Σ_i c_i Y_i(n)`` for every unit ``n``.
 
     ``matrix``: any orthogonal 3×3 ``M`` (rotation or reflection). Coefficients ``c`` of
@@ -156,7 +157,7 @@ def sh_transform_matrix(matrix: Any, *, samples: int = 64) -> np.ndarray:
     return s
 
 
-def quaternion_z_to(forward: Any) -> np.ndarray:
+def quaternion_z_to(forward: ArrayLike) -> np.ndarray:
     """Unit quaternion ``(x, y, z, w)`` rotating +Z onto unit ``forward``, with no roll.
 
     ``q = q_y(yaw) ⊗ q_x(pitch)``, ``pitch = asin(−f_y)``, ``yaw = atan2(f_x, f_z)``, i.e.
@@ -184,7 +185,7 @@ def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def yaw_pitch_deg(forward: Any) -> tuple[float, float]:
+def yaw_pitch_deg(forward: ArrayLike) -> tuple[float, float]:
     """(pitch about x, yaw about y) in degrees of :func:`quaternion_z_to` — Unity's
     ``eulerAngles`` (x, y) with z = 0 for a transform whose ``forward`` is ``forward``."""
     f = np.asarray(forward, dtype=np.float64)
@@ -210,7 +211,7 @@ def _rgb(irradiance: np.ndarray) -> float:
 INTENSITY_METHODS: dict[str, Callable[[np.ndarray], float]] = {"photometric": _photometric, "rgb": _rgb}
 
 
-def colour_intensity(irradiance: Any, method: str = "photometric", scale: float = 1.0) -> tuple[list[float], float]:
+def colour_intensity(irradiance: ArrayLike, method: str = "photometric", scale: float = 1.0) -> tuple[list[float], float]:
     """(colour, intensity) of a light of linear-RGB ``irradiance`` (input units × sr).
 
     colour = ``E / max(E)`` (linear RGB in [0, 1], glTF's and every engine's light colour
@@ -288,7 +289,7 @@ def _direction(light: dict[str, Any]) -> np.ndarray:
     return d / norm
 
 
-def _vec(values: Any) -> list[float]:
+def _vec(values: ArrayLike) -> list[float]:
     return [round_sig(v) for v in np.asarray(values, dtype=np.float64).ravel()]
 
 

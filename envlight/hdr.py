@@ -167,7 +167,7 @@ class HDRResult:
     shifts: tuple[tuple[int, int], ...] = ()
     notes: tuple[str, ...] = ()
     mode: str = "bracket"
-    params: Any = None
+    params: MergeParams | PseudoHDRParams | None = None
     schedule: tuple[Exposure, ...] = field(default=())
 
     @property

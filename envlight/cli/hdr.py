@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
@@ -146,7 +145,7 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
         if mode == "pseudo":
             if Path(inputs[0]).suffix.lower() in io.HDR_SUFFIXES:
                 raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
-            params: Any = PseudoHDRParams(exposures=exposures, stops=stops, response=response or "calibrate",
+            params: PseudoHDRParams | MergeParams = PseudoHDRParams(exposures=exposures, stops=stops, response=response or "calibrate",
                                           method=method or "opencv", saturation=saturation)
             try:  # the codes straight from the decoder (no float copy of the image)
                 codes = io.read_ldr_frame(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels)
