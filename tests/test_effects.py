@@ -270,9 +270,10 @@ def test_far_apart_lights_never_merge():
     assert decide_effects(document, image, EffectsParams(max_step_increase=1.0, max_total_increase=1.0)).block["merges"] == []
 
 
-def test_scoring_prepared_ahead_is_used_only_for_its_own_pixels(monkeypatch):
-    # jobs.detect_panorama prepares the truth beside detection; the result must not depend on
-    # it, and a truth prepared from other pixels (or other params) must be ignored.
+def test_scoring_prepared_ahead_is_the_truth_of_the_call(monkeypatch):
+    # jobs.detect_panorama prepares the truth beside detection: the result must not depend on
+    # it; a scoring passed in is the call's truth (the caller vouches for its pixels), and one
+    # on another grid is refused, not silently rebuilt.
     image, document = _weak_lamp_scene()
     prepared = prepare_scoring(image)
     built: list[int] = []
@@ -283,10 +284,13 @@ def test_scoring_prepared_ahead_is_used_only_for_its_own_pixels(monkeypatch):
     assert len(built) - without == without - 1  # the prepared truth is used, not built again
     monkeypatch.undo()
     assert same.block == fresh.block and same.lights == fresh.lights
-    other = prepare_scoring(np.roll(image, 40, axis=1) * np.float32(3.0))
-    assert decide_effects(document, image, scoring=other).block == fresh.block
-    coarse = EffectsParams(truth_width=32)  # another truth grid: the default-params truth must not be used
-    assert decide_effects(document, image, coarse, scoring=prepare_scoring(image)).block == decide_effects(document, image, coarse).block
+    brighter = image * np.float32(3.0)  # scale-invariant error: same decisions, so only the radiance read differs
+    assert decide_effects(document, np.zeros_like(image), scoring=prepare_scoring(brighter)).block == decide_effects(document, brighter).block
+    for changed in ({"truth_width": 32}, {"normals": 100}):
+        with pytest.raises(ParameterError, match=next(iter(changed))):
+            decide_effects(document, image, EffectsParams(**changed), scoring=prepared)
+    thresholds = EffectsParams(max_step_increase=0.01)  # the truth does not depend on the thresholds
+    assert decide_effects(document, image, thresholds, scoring=prepared).block == decide_effects(document, image, thresholds).block
 
 
 def test_apply_effects_does_not_modify_its_input():
