@@ -29,10 +29,13 @@ from envlight.ambient import sh_basis, sh_irradiance
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_range
 from envlight.frame import FRAME, LUMA_REC709, angular_distance_deg, direction_grid, row_solid_angles
 from envlight.limits import MAX_LIGHTS, RIG_VALUE_CEILING
+from envlight.rig import params_to_dict, round_sig
 
 #: Width the truth is area-downsampled to for brute-force integration (1.4°/px); the
 #: diffuse irradiance changes by < 1e-3 relative against full 1024-px integration.
 TRUTH_WIDTH = 256
+#: Significant digits of the numbers in ``envlight eval``'s JSON (:func:`envlight.rig.round_sig`).
+DIGITS = 6
 
 
 def fibonacci_normals(count: int) -> np.ndarray:
@@ -210,28 +213,23 @@ class EvalResult:
     reasons: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document of ``envlight eval`` (numbers to 6 significant digits)."""
-        from envlight.rig import params_to_dict
-
-        def num(value: float | None) -> float | None:
-            return None if value is None else _round(value)
-
+        """The JSON document of ``envlight eval`` (numbers to :data:`DIGITS` significant digits)."""
         return {
             "schema": 1,
             "frame": FRAME,
             "irradiance": {
-                "rmse_scale_invariant": num(self.irradiance_rmse_si),
-                "rmse": num(self.irradiance_rmse),
-                "best_scale": num(self.irradiance_scale),
+                "rmse_scale_invariant": round_sig(self.irradiance_rmse_si, DIGITS),
+                "rmse": round_sig(self.irradiance_rmse, DIGITS),
+                "best_scale": round_sig(self.irradiance_scale, DIGITS),
                 "normals": self.params.normals,
                 "reason": self.reasons.get("irradiance"),
             },
             "shadow": {
-                "matte_mae": num(self.shadow_mae),
+                "matte_mae": round_sig(self.shadow_mae, DIGITS),
                 "floor_points": self.params.floor_rings * self.params.floor_azimuths,
                 "reason": self.reasons.get("shadow"),
             },
-            "key_light": {"angle_deg": num(self.key_light_angle_deg)} | self.key_light | {"reason": self.reasons.get("key_light")},
+            "key_light": {"angle_deg": round_sig(self.key_light_angle_deg, DIGITS)} | self.key_light | {"reason": self.reasons.get("key_light")},
             "truth": self.truth,
             "params": params_to_dict(self.params),
         }
@@ -249,12 +247,6 @@ class EvalResult:
             f"key light {fmt(self.key_light_angle_deg, '.2f', '°')}"
             + (f" ({self.reasons['key_light']})" if "key_light" in self.reasons else "")
         )
-
-
-def _round(value: float) -> float:
-    from envlight.rig import round_sig
-
-    return round_sig(value, 6)
 
 
 def floor_points(params: EvalParams = EvalParams()) -> np.ndarray:
@@ -489,14 +481,14 @@ def score_rig(rig: dict[str, Any], reference: TruthReference) -> EvalResult:
     else:
         shadow = float(np.mean(np.abs(rig_matte - reference.matte)))
     key: dict[str, Any] = {
-        "truth_direction": None if reference.key_direction is None else [_round(v) for v in reference.key_direction],
-        "truth_share": None if reference.key_share is None else _round(reference.key_share),
+        "truth_direction": None if reference.key_direction is None else [round_sig(v, DIGITS) for v in reference.key_direction],
+        "truth_share": round_sig(reference.key_share, DIGITS),
         "rig_direction": None,
     }
     angle = None
     if irr.shape[0]:
         strongest = int(np.argmax(irr @ LUMA_REC709))
-        key["rig_direction"] = [_round(v) for v in dirs[strongest]]
+        key["rig_direction"] = [round_sig(v, DIGITS) for v in dirs[strongest]]
         if reference.key_direction is not None:
             angle = float(angular_distance_deg(dirs[strongest], reference.key_direction))
     if reference.key_direction is None:
@@ -546,8 +538,8 @@ def score_environment(directions: np.ndarray, radiance: np.ndarray, solid_angles
         shadow = float(np.mean(np.abs(1.0 - reference.matte)))
     else:
         shadow = float(np.mean(np.abs(matte - reference.matte)))
-    key = {"truth_direction": None if reference.key_direction is None else [_round(v) for v in reference.key_direction],
-           "truth_share": None if reference.key_share is None else _round(reference.key_share), "rig_direction": None}
+    key = {"truth_direction": None if reference.key_direction is None else [round_sig(v, DIGITS) for v in reference.key_direction],
+           "truth_share": round_sig(reference.key_share, DIGITS), "rig_direction": None}
     return EvalResult(
         irradiance_rmse_si=rmse_si, irradiance_rmse=rmse, irradiance_scale=scale, shadow_mae=shadow,
         key_light_angle_deg=None, key_light=key, truth=dict(reference.record), params=reference.params, reasons=reasons,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -20,8 +20,17 @@ SCHEMA_VERSION = 1
 SIGNIFICANT_DIGITS = 7
 
 
-def round_sig(value: float, digits: int = SIGNIFICANT_DIGITS) -> float:
-    """``value`` rounded to ``digits`` significant digits; non-finite values raise."""
+@overload
+def round_sig(value: float, digits: int = SIGNIFICANT_DIGITS) -> float: ...
+@overload
+def round_sig(value: None, digits: int = SIGNIFICANT_DIGITS) -> None: ...
+
+
+def round_sig(value: float | None, digits: int = SIGNIFICANT_DIGITS) -> float | None:
+    """``value`` rounded to ``digits`` significant digits (the one rounding rule of every
+    number envlight writes); None stays None (a value not known), non-finite values raise."""
+    if value is None:
+        return None
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"non-finite value {value!r} in a rig")
