@@ -19,19 +19,16 @@ from envlight.detect import Light
 from envlight.errors import ParameterError
 from envlight.frame import angular_distance_deg, azimuth_elevation_to_direction
 from envlight.jobs import DetectJob, detect_file
-from envlight.sun import (
+from envlight.solar import (
     METHODS,
     SolarPosition,
-    SunParams,
     _meeus1998,
-    compass_azimuth_deg,
     ineichen_perez,
     kasten_young_airmass,
-    panorama_direction,
     refraction_deg,
     solar_position,
-    world_direction,
 )
+from envlight.sun import SunParams, compass_azimuth_deg, panorama_direction, world_direction
 from envlight.transfer import linear_to_srgb
 
 # NREL SPA paper (Reda & Andreas 2008, "Solar position algorithm for solar radiation
@@ -225,7 +222,7 @@ def test_clipped_sun_beyond_max_lights_is_still_the_sun(tmp_path: Path) -> None:
 def test_sun_at_the_zenith(tmp_path: Path) -> None:
     # Choose the place under the sun: latitude = declination, longitude cancelling the hour angle.
     when = datetime(2024, 3, 20, 12, 0, tzinfo=timezone.utc)
-    from envlight.sun import julian_day
+    from envlight.solar import julian_day
 
     declination, hour_angle, _ = _meeus1998(julian_day(when), 0.0, 0.0)
     place = (declination, ((-hour_angle + 180.0) % 360.0) - 180.0, 0.0)
