@@ -28,9 +28,11 @@ it came from and decides, from measured quantities, what a renderer must simulat
 
 The diffuse-irradiance error is the one of :mod:`envlight.evaluate`: scale-invariant
 relative RMSE of the rig's irradiance against the brute-force irradiance of the panorama
-itself, over Fibonacci normals (:class:`envlight.scoring.Scorer`, which also holds
-:func:`fit_rig` and :func:`sh_directional_fraction`). Every decision carries a ``reason`` and its numbers; the
-thresholds were chosen on the corpus in ``fixtures/corpus`` (docs/effects.md).
+itself, over Fibonacci normals (:class:`envlight.scoring.Scorer`; the fit and the scene
+measures are in :mod:`envlight.scoring` too, the fold and merge edits in
+:mod:`envlight.merging`). Every decision carries a ``reason`` and its numbers (the
+sentences are composed in :mod:`envlight.effects_reasons`); the thresholds were chosen on
+the corpus in ``fixtures/corpus`` (docs/effects.md).
 """
 
 from __future__ import annotations
