@@ -126,6 +126,9 @@ def commands(out: Path, inputs: dict[str, list[Path]]) -> list[list[str]]:
         ["detect", *phones[:6], "-o", f"{out}/clipgain", "--recover", "clip-gain", "--no-images"],
         ["detect", *phones[:6], "-o", f"{out}/norecover", "--recover", "none", "--no-images"],
         ["detect", phones[14], "-o", f"{out}/place", "--lat", "52.1", "--lon", "5.1", "--time", "2023-06-21T19:30:00+02:00", "--heading", "40", "--yaw", "30"],
+        # the adaptive step's truth is started on the loaded pixels: a rolled or canvas copy must not use it
+        ["detect", exrs[3], exrs[6], "-o", f"{out}/yaw_hdr", "--yaw", "30", "--no-images"],
+        ["detect", phones[0], extra[1], "-o", f"{out}/yaw_norecover", "--yaw", "-45", "--recover", "none"],
         ["run", exrs[6], exrs[4], phones[12], extra[1], "-o", f"{out}/run", "--keep-stages"],
         ["run", phones[0], "-o", f"{out}/run_fast", "--quality", "fast"],
         ["cubemap", exrs[0], "-o", f"{out}/cube/city_cube.exr"],

@@ -148,8 +148,8 @@ SPHERE_CENTRE = np.array([0.0, 1.0, 0.0])
 class EvalParams:
     """Parameters of :func:`evaluate_rig` (all recorded in its JSON ``params``).
 
-    normals: number of Fibonacci normals for the diffuse comparison (≥ 1; the issue asks
-        for ≥ 400, default 1000).
+    normals: number of Fibonacci normals for the diffuse comparison (≥ 1; ≥ 400 for the
+        score the checks use, default 1000).
     truth_width: the truth is area-downsampled to this many columns before brute-force
         integration (diffuse and shadow); 256 columns = 1.4°/px.
     floor_rings, floor_azimuths, floor_radius: the shadow test's floor points — rings at

@@ -459,10 +459,10 @@ def _merge_numpy(frames: list[np.ndarray], times: np.ndarray, response: np.ndarr
 def _merge_opencv(frames: list[np.ndarray], times: np.ndarray, response: np.ndarray, params: MergeParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """``cv2.createMergeDebevec`` (Debevec & Malik 1997 eq 6 with OpenCV's weights), guarded.
 
-    OpenCV's triangle weights are 1, not 0, at codes 0 and 255 (opencv issue 24966), so
+    OpenCV's triangle weights are 1, not 0, at codes 0 and 255 (opencv/opencv#24966), so
     clipped and black codes still count; and ``ln R(0) = −inf`` for the sRGB curve would
     zero any pixel black in a single frame, so the response is floored at ``R(1) / 2``
-    before the call. Afterwards non-finite or negative values (opencv issue 27392) are
+    before the call. Afterwards non-finite or negative values (opencv/opencv#27392) are
     replaced and counted, and pixels saturated in the shortest exposure get the same
     :func:`_clipped_fill` as the numpy merge, so the clipped value is method-independent.
     """
