@@ -81,7 +81,7 @@ def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: f
         clipped = at_clip_level(image, clip_level)
     level = np.float32(clip_level)
     result = recover_clipped(image / level if level != 1.0 else image, clipped, recover or RecoverParams(), valid=valid)
-    return result if level == 1.0 or result.image is image else replace(result, image=result.image * level)
+    return result if level == 1.0 else replace(result, image=result.image * level)
 
 
 def expand_clipped_lights(

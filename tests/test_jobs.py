@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import re
 from pathlib import Path
 
 import numpy as np
@@ -147,3 +148,26 @@ def test_run_takes_folders_with_the_batch_folder_rule(tmp_path: Path, capsys) ->
         manifest = json.loads((tmp_path / "out" / name / "manifest.json").read_text())
         assert manifest["input"]["path"] == str(source) and set(manifest["stages"]) == {"detect", "pseudo_hdr", "cubemap"}
     assert json.loads((tmp_path / "out" / "a" / "lights.json").read_text())["lights"]
+
+
+@pytest.mark.parametrize("text,option,fractions,fragment", [("1/0", "--exposure-times", True, "not a number or a fraction"),
+                                                             ("nan", "--ev", False, "not finite"), ("inf,1", "--ev", False, "not finite"),
+                                                             ("1/250", "--ev", False, "not a number")])
+def test_number_lists_name_the_option_and_the_item(text, option, fractions, fragment) -> None:
+    from envlight.jobs.merge import parse_number_list
+
+    with pytest.raises(ParameterError, match=option) as info:
+        parse_number_list(text, option, fractions=fractions)
+    assert fragment in str(info.value)
+
+
+def test_frame_times_from_options() -> None:
+    from envlight.jobs.merge import frame_times
+
+    paths = ("a.jpg", "b.jpg")
+    assert frame_times(paths, "1/1000, 0.004", None) == ([0.001, 0.004], "--exposure-times")
+    times, source = frame_times(paths, None, "-1,1")
+    assert np.allclose(times, [0.5, 2.0]) and source.startswith("--ev")
+    for exposure_times, ev, fragment in (("1,2", "0,1", "not both"), ("1", None, "1 value(s) for 2"), ("1,1e9", None, "within"), (None, "0", "1 value(s)")):
+        with pytest.raises(ParameterError, match=re.escape(fragment)):
+            frame_times(paths, exposure_times, ev)

@@ -7,87 +7,9 @@ from pathlib import Path
 import click
 
 from envlight.cli.options import finish, info, input_options
-from envlight.limits import MAX_BRACKET_FRAMES, MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME
+from envlight.limits import MAX_BRACKET_FRAMES
 
 MODES = ("auto", "pseudo", "bracket")
-PHYSICAL = f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds"
-
-
-def parse_number_list(text: str, option: str, *, fractions: bool) -> list[float]:
-    """``"1/1000,1/250,0.0166"`` → floats; items are decimals or (``fractions``) ``a/b``.
-
-    Raises :class:`click.BadParameter` naming the option and the offending item.
-    """
-    values = []
-    for raw in text.split(","):
-        item = raw.strip()
-        try:
-            if fractions and "/" in item:
-                numerator, denominator = item.split("/", 1)
-                value = float(numerator) / float(denominator)
-            else:
-                value = float(item)
-        except (ValueError, ZeroDivisionError):
-            kind = "a number or a fraction like 1/250" if fractions else "a number"
-            raise click.BadParameter(f"{item!r} is not {kind} (give comma-separated values, e.g. {'1/1000,1/250,1/60' if fractions else '-2,0,2'})", param_hint=option) from None
-        if value != value or value in (float("inf"), float("-inf")):
-            raise click.BadParameter(f"{item!r} is not finite", param_hint=option)
-        values.append(value)
-    return values
-
-
-def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | None) -> tuple[list[float], str]:
-    """Exposure time of every frame (seconds) and where it came from."""
-    from envlight.errors import ParameterError
-    from envlight.hdr import ev_times
-    from envlight.io import read_exposure_time
-
-    if exposure_times is not None and ev is not None:
-        raise click.BadParameter("give either --exposure-times or --ev, not both", param_hint="--exposure-times/--ev")
-    if exposure_times is not None:
-        times = parse_number_list(exposure_times, "--exposure-times", fractions=True)
-        source, option = "--exposure-times", "--exposure-times"
-    elif ev is not None:
-        evs = parse_number_list(ev, "--ev", fractions=False)
-        if len(evs) != len(paths):
-            raise click.BadParameter(f"{len(evs)} value(s) for {len(paths)} frame(s); give one EV per frame, in the order of the files", param_hint="--ev")
-        try:
-            return [float(t) for t in ev_times(evs)], "--ev (2^EV s)"
-        except ParameterError as exc:
-            raise click.BadParameter(str(exc), param_hint="--ev") from None
-    else:
-        times = []
-        missing = []
-        for path in paths:
-            seconds = read_exposure_time(path)
-            if seconds is None:
-                missing.append(path)
-            elif not MIN_EXPOSURE_TIME <= seconds <= MAX_EXPOSURE_TIME:
-                raise click.BadParameter(f"{path}: EXIF ExposureTime is {seconds!r}; exposure times must be within {PHYSICAL} (override with --exposure-times)", param_hint="--exposure-times")
-            times.append(seconds if seconds is not None else 0.0)
-        if missing:
-            listed = ", ".join(missing)
-            raise click.BadParameter(f"no EXIF ExposureTime in {listed}; give --exposure-times 1/1000,1/250,... or --ev -2,0,2", param_hint="--exposure-times")
-        return times, "EXIF ExposureTime"
-    if len(times) != len(paths):
-        raise click.BadParameter(f"{len(times)} value(s) for {len(paths)} frame(s); give one time per frame, in the order of the files", param_hint=option)
-    for item, value in zip(exposure_times.split(","), times):
-        if not MIN_EXPOSURE_TIME <= value <= MAX_EXPOSURE_TIME:
-            raise click.BadParameter(f"{item.strip()!r} = {value:g} s; exposure times must be within {PHYSICAL}", param_hint=option)
-    return times, source
-
-
-def check_sizes(paths: tuple[str, ...]) -> None:
-    """All frames share one size (read from the headers), else an error naming the files."""
-    from envlight.errors import ImageShapeError
-    from envlight.io import read_image_size
-
-    sizes = {path: read_image_size(path) for path in paths}
-    first = paths[0]
-    for path in paths[1:]:
-        if sizes[path] != sizes[first]:
-            (w0, h0), (w1, h1) = sizes[first], sizes[path]
-            raise ImageShapeError(f"frames differ in size: {first} is {w0}x{h0} but {path} is {w1}x{h1}; a bracket's frames must share one size")
 
 
 @click.command()
@@ -122,8 +44,10 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
     merge finds the sun and compass directions as on the photos (docs/sun.md).
     """
     from envlight import io
-    from envlight.errors import ImageShapeError, InputError, OutputError, ParameterError
-    from envlight.hdr import MergeParams, PseudoHDRParams, merge_bracket, panorama_codes, pseudo_hdr
+    from envlight.errors import OutputError, ParameterError
+    from envlight.hdr import MergeParams, PseudoHDRParams
+    from envlight.jobs.merge import MergeWork
+    from envlight.limits import InputLimits
 
     if mode == "auto":
         mode = "pseudo" if len(inputs) == 1 and exposure_times is None and ev is None else "bracket"
@@ -140,30 +64,15 @@ def command(ctx: click.Context, inputs: tuple[str, ...], output: str | None, mod
     for path in inputs:
         if Path(path).exists() and Path(path).resolve() in (out.resolve(), mask_path.resolve()):
             raise OutputError(f"{out}: would overwrite the input {path}")
-    source: str | None = None  # a pseudo-HDR's times are its schedule's
     try:
         if mode == "pseudo":
-            if Path(inputs[0]).suffix.lower() in io.HDR_SUFFIXES:
-                raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
             params: PseudoHDRParams | MergeParams = PseudoHDRParams(exposures=exposures, stops=stops, response=response or "calibrate",
-                                          method=method or "opencv", saturation=saturation)
-            try:  # the codes straight from the decoder (no float copy of the image)
-                codes = io.read_ldr_frame(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels)
-            except ImageShapeError:  # a 16-bit image is rounded to 8 bits (the thesis works on 8-bit images)
-                codes = panorama_codes(io.read_panorama(inputs[0], allow_aspect=allow_aspect, max_pixels=max_pixels))
-            result = pseudo_hdr(codes, params)
+                                                                    method=method or "opencv", saturation=saturation)
         else:
             params = MergeParams(response=response or "srgb", method=method or "debevec", saturation=saturation, align=align)
-            for path in inputs:
-                io.read_image_size(path)  # missing/unreadable files first, with the usual message
-            check_sizes(inputs)
-            times, source = frame_times(inputs, exposure_times, ev)
-            frames = [io.read_ldr_frame(path, allow_aspect=allow_aspect, max_pixels=max_pixels) for path in inputs]
-            result = merge_bracket(frames, times, params)
+        result, summary = MergeWork(params, exposure_times, ev, half, not no_mask, InputLimits(allow_aspect, max_pixels))(inputs, out)
     except ParameterError as exc:
         raise click.BadParameter(str(exc)) from None
-    written = io.write_merge(out, result, inputs, times_source=source, half=half, mask=not no_mask)
-    summary = result.summary() | written
     if json_out == "-":
         click.echo(io.dumps_json(summary), nl=False)
     elif json_out:

@@ -12,7 +12,8 @@ module              holds
 ``photo``           one photo's detection: read with metadata, canvas, yaw, estimate,
                     detect, sun, effects; :class:`DetectWork`
 ``artefacts``       lights.json & co, written all or nothing
-``cube``            :class:`CubemapWork`, cube-map files
+``cube``            :class:`CubemapWork`, :class:`EquirectWork`, cube-map files
+``merge``           ``envlight hdr``'s :class:`MergeWork` (frames, times, the merge, its file)
 ``run``             ``envlight run``'s stages and manifest; :class:`RunWork`
 ==================  =======================================================================
 """

@@ -168,7 +168,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
         scoring = score(truth)
     result = detect(image, job.params, clip_level=clip_level, clipped=clipped, valid=valid, recovered=recovered)
     document = rig_document(result, reference, extra_params=job.record())
-    if reference is not panorama:
+    if metadata.crop is not None:  # the document's pixels are the canvas's; the input is the file
         document["input"] = panorama.input_record()
     sun = apply_sun(result.lights, result.labels, image, metadata, job.sun or SunParams(), valid=valid,
                     clip_level=saturation_level(panorama), cct_method=job.params.cct_method,

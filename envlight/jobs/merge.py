@@ -1,0 +1,133 @@
+"""``envlight hdr``'s work: several frames (or one image) → one HDR EXR.
+
+:class:`MergeWork` reads the frames (their exposure times from ``--exposure-times``,
+``--ev`` or EXIF), merges them (:func:`envlight.hdr.merge_bracket`) or makes the thesis's
+pseudo-HDR of one image (:func:`envlight.hdr.pseudo_hdr`), and writes the EXR and its mask
+with :func:`envlight.io.write_merge`, the writer ``envlight run`` uses too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from envlight import io
+from envlight.errors import ImageShapeError, InputError, ParameterError
+from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, panorama_codes, pseudo_hdr
+from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME, InputLimits
+
+PHYSICAL = f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds"
+
+
+def parse_number_list(text: str, option: str, *, fractions: bool) -> list[float]:
+    """``"1/1000,1/250,0.0166"`` → floats; items are decimals or (``fractions``) ``a/b``,
+    finite. Raises ParameterError naming ``option`` and the offending item."""
+    values = []
+    for raw in text.split(","):
+        item = raw.strip()
+        try:
+            if fractions and "/" in item:
+                numerator, denominator = item.split("/", 1)
+                value = float(numerator) / float(denominator)
+            else:
+                value = float(item)
+        except (ValueError, ZeroDivisionError):
+            kind = "a number or a fraction like 1/250" if fractions else "a number"
+            example = "1/1000,1/250,1/60" if fractions else "-2,0,2"
+            raise ParameterError(f"{option}: {item!r} is not {kind} (give comma-separated values, e.g. {example})") from None
+        if not math.isfinite(value):
+            raise ParameterError(f"{option}: {item!r} is not finite")
+        values.append(value)
+    return values
+
+
+def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | None) -> tuple[list[float], str]:
+    """Exposure time of every frame (seconds, within :data:`PHYSICAL`) and where it came
+    from: ``exposure_times`` ("1/1000,1/250,…"), ``ev`` ("-2,0,2": 2^EV s) or each file's
+    EXIF ExposureTime. Raises ParameterError naming the option."""
+    if exposure_times is not None and ev is not None:
+        raise ParameterError("--exposure-times/--ev: give either --exposure-times or --ev, not both")
+    if ev is not None:
+        evs = parse_number_list(ev, "--ev", fractions=False)
+        if len(evs) != len(paths):
+            raise ParameterError(f"--ev: {len(evs)} value(s) for {len(paths)} frame(s); give one EV per frame, in the order of the files")
+        try:
+            return [float(t) for t in ev_times(evs)], "--ev (2^EV s)"
+        except ParameterError as exc:
+            raise ParameterError(f"--ev: {exc}") from None
+    if exposure_times is None:
+        return _exif_times(paths), "EXIF ExposureTime"
+    times = parse_number_list(exposure_times, "--exposure-times", fractions=True)
+    if len(times) != len(paths):
+        raise ParameterError(f"--exposure-times: {len(times)} value(s) for {len(paths)} frame(s); give one time per frame, in the order of the files")
+    for item, value in zip(exposure_times.split(","), times):
+        if not MIN_EXPOSURE_TIME <= value <= MAX_EXPOSURE_TIME:
+            raise ParameterError(f"--exposure-times: {item.strip()!r} = {value:g} s; exposure times must be within {PHYSICAL}")
+    return times, "--exposure-times"
+
+
+def _exif_times(paths: tuple[str, ...]) -> list[float]:
+    """Every frame's EXIF ExposureTime (ParameterError if one is missing or unphysical)."""
+    times, missing = [], []
+    for path in paths:
+        seconds = io.read_exposure_time(path)
+        if seconds is None:
+            missing.append(path)
+        elif not MIN_EXPOSURE_TIME <= seconds <= MAX_EXPOSURE_TIME:
+            raise ParameterError(f"--exposure-times: {path}: EXIF ExposureTime is {seconds!r}; exposure times must be within {PHYSICAL} (override with --exposure-times)")
+        times.append(seconds if seconds is not None else 0.0)
+    if missing:
+        raise ParameterError(f"--exposure-times: no EXIF ExposureTime in {', '.join(missing)}; give --exposure-times 1/1000,1/250,... or --ev -2,0,2")
+    return times
+
+
+def check_sizes(paths: tuple[str, ...]) -> None:
+    """All frames share one size (read from the headers), else an error naming the files."""
+    sizes = {path: io.read_image_size(path) for path in paths}
+    first = paths[0]
+    for path in paths[1:]:
+        if sizes[path] != sizes[first]:
+            (w0, h0), (w1, h1) = sizes[first], sizes[path]
+            raise ImageShapeError(f"frames differ in size: {first} is {w0}x{h0} but {path} is {w1}x{h1}; a bracket's frames must share one size")
+
+
+@dataclass(frozen=True)
+class MergeWork:
+    """One ``envlight hdr``: the pseudo-HDR of one LDR image (``params`` a
+    :class:`PseudoHDRParams`) or the merge of a bracket's frames (a :class:`MergeParams`),
+    with the exposure times of :func:`frame_times`; written as half floats with ``half``,
+    with the clipped mask with ``mask``."""
+
+    params: PseudoHDRParams | MergeParams
+    exposure_times: str | None = None
+    ev: str | None = None
+    half: bool = False
+    mask: bool = True
+    limits: InputLimits = field(default_factory=InputLimits)
+
+    def merge(self, inputs: tuple[str, ...]) -> tuple[HDRResult, str | None]:
+        """The merge of ``inputs`` and where its exposure times came from (None: a
+        pseudo-HDR's schedule)."""
+        if isinstance(self.params, PseudoHDRParams):
+            if Path(inputs[0]).suffix.lower() in io.HDR_SUFFIXES:
+                raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
+            try:  # the codes straight from the decoder (no float copy of the image)
+                codes = io.read_ldr_frame(inputs[0], **self.limits.read_options())
+            except ImageShapeError:  # a 16-bit image is rounded to 8 bits (the thesis works on 8-bit images)
+                codes = panorama_codes(io.read_panorama(inputs[0], **self.limits.read_options()))
+            return pseudo_hdr(codes, self.params), None
+        for path in inputs:
+            io.read_image_size(path)  # missing/unreadable files first, with the usual message
+        check_sizes(inputs)
+        times, source = frame_times(inputs, self.exposure_times, self.ev)
+        frames = [io.read_ldr_frame(path, **self.limits.read_options()) for path in inputs]
+        return merge_bracket(frames, times, self.params), source
+
+    def __call__(self, inputs: tuple[str, ...], output: Path) -> tuple[HDRResult, dict[str, Any]]:
+        """Merge ``inputs`` into ``output`` (and its mask); returns the result and its JSON
+        summary (:meth:`HDRResult.summary` and what was written)."""
+        result, source = self.merge(inputs)
+        written = io.write_merge(output, result, inputs, times_source=source, half=self.half, mask=self.mask)
+        return result, result.summary() | written
