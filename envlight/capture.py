@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from envlight.errors import ParameterError, check_choice, check_range
+from envlight.frame import LUMA_REC709
+from envlight.transfer import linear_to_srgb_8bit
 
 METERINGS = ("mean", "geometric")
 TONES = ("none", "reinhard")
@@ -41,7 +43,6 @@ class CaptureParams:
     white: the tone curve's white point, ≥ 1 (the linear input that maps to code 255).
     jpeg_quality: 1–100, or None for no JPEG step.
     """
-
     metering: str = "mean"
     ev: float = 0.0
     key: float = 0.18
@@ -78,7 +79,6 @@ def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()
     ``k = 2^ev · key / M(Y)``, ``M`` the arithmetic or geometric pixel mean of the Rec. 709
     luminance. Domain: ``(H, W, 3)`` finite radiance ≥ 0; range: ``k`` > 0, finite (1 for a
     black image)."""
-    from envlight.frame import LUMA_REC709
 
     luma = (np.asarray(radiance, dtype=np.float32) @ LUMA_REC709.astype(np.float32)).astype(np.float64)
     mean = float(np.mean(luma)) if luma.size else 0.0
@@ -106,8 +106,6 @@ def photograph(radiance: np.ndarray, params: CaptureParams = CaptureParams()) ->
     steps; the linear value reaching code 255 is ``1 / k`` (``white / k`` with the tone
     curve), ``k`` from :func:`exposure_scale`.
     """
-    from envlight.transfer import linear_to_srgb_8bit
-
     pixels = np.asarray(radiance, dtype=np.float32)
     if pixels.ndim != 3 or pixels.shape[2] != 3:
         raise ParameterError(f"radiance must have shape (H, W, 3); got {pixels.shape}")

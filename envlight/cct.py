@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from envlight.errors import check_choice
+from envlight.io import read_data_table
 
 #: Ohno (2013) is tabulated here over 1000–100000 K and is meaningful near the Planckian
 #: locus; ANSI C78.377 and Ohno (2014) use |Duv| ≤ 0.05 as the limit of "a colour temperature".
@@ -86,8 +87,6 @@ def planckian_table() -> np.ndarray:
     matching functions (360–780 nm, 1 nm; ``envlight/data/cie1931_2deg_cmf.csv``), then
     CIE 1960 UCS ``u = 4X / (X + 15Y + 3Z)``, ``v = 6Y / (X + 15Y + 3Z)``.
     """
-    from envlight.io import read_data_table
-
     cmf = read_data_table("cie1931_2deg_cmf.csv")
     temps = [OHNO_RANGE_K[0], OHNO_RANGE_K[0] + 1.0]
     t, spacing = temps[-1], OHNO_SPACING

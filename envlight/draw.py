@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from envlight.detect import luminance
 from envlight.transfer import linear_to_srgb_8bit
 
 
@@ -17,8 +18,6 @@ def display_image(pixels: np.ndarray, *, linear: bool = True) -> np.ndarray:
     ``"reinhard2"`` curve) compresses highlights; encoded (thesis-mode) input is only
     clipped. Output ``(H, W, 3) uint8``.
     """
-    from envlight.detect import luminance
-
     image = np.asarray(pixels, dtype=np.float32)
     if linear:
         mean = float(np.mean(luminance(image)))

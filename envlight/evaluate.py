@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 
 from envlight.ambient import sh_basis, sh_irradiance
+from envlight.detect import DetectParams, detect
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_range
-from envlight.frame import FRAME, LUMA_REC709, angular_distance_deg, direction_grid, row_solid_angles
+from envlight.frame import FRAME, LUMA_REC709, angular_distance_deg, area_downsample, direction_grid, row_solid_angles
 from envlight.limits import MAX_LIGHTS, RIG_VALUE_CEILING
 from envlight.rig import params_to_dict, round_sig
 
@@ -55,7 +56,6 @@ def fibonacci_normals(count: int) -> np.ndarray:
 
 def downsample_truth(truth: np.ndarray, width: int = TRUTH_WIDTH) -> np.ndarray:
     """Area-downsample an ``(H, W, 3)`` panorama to ``width`` columns (energy preserved)."""
-    from envlight.frame import area_downsample
 
     truth = np.asarray(truth, dtype=np.float32)
     return truth if truth.shape[1] <= width else area_downsample(truth, width)
@@ -161,7 +161,6 @@ class EvalParams:
     key_share: a source is *dominant* if it delivers at least this fraction of the total
         irradiance on a surface facing it (see :func:`dominant_source`).
     """
-
     normals: int = 1000
     truth_width: int = TRUTH_WIDTH
     floor_rings: int = 12
@@ -323,8 +322,6 @@ def dominant_source(truth: np.ndarray, params: EvalParams = EvalParams(), *, coa
     ``coarse``, the ``truth_width`` map). Otherwise ``direction`` is None and ``reason``
     says why.
     """
-    from envlight.detect import DetectParams, detect
-
     image = downsample_truth(truth, params.key_width)
     lights = detect(image, DetectParams(max_lights=1)).lights
     if not lights:

@@ -36,9 +36,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from envlight import __version__
 from envlight.ambient import SH_BAND_FACTORS, SH_CONSTANTS, sh_basis
 from envlight.errors import InputError, ParameterError, check_choice, check_range
+from envlight.evaluate import fibonacci_normals, rig_arrays
 from envlight.frame import FRAME, LUMA_REC709
+from envlight.io import dumps_json
 from envlight.rig import round_sig
 
 # --------------------------------------------------------------------------- frames
@@ -144,8 +147,6 @@ def sh_transform_matrix(matrix: ArrayLike, *, samples: int = 64) -> np.ndarray:
     ``samples`` Fibonacci directions (rank 9 needs ≥ 9; 64 gives residual ~1e-15).
     Entries below 1e-12 in magnitude are set to 0.
     """
-    from envlight.evaluate import fibonacci_normals
-
     m = np.asarray(matrix, dtype=np.float64)
     if m.shape != (3, 3) or not np.allclose(m @ m.T, np.eye(3), atol=1e-9):
         raise ParameterError("matrix must be an orthogonal 3x3 matrix")
@@ -242,7 +243,6 @@ class ExportParams:
     SH ambient must add up with the lights in the same units). ``panorama``: the image
     three.js/Blender load as background (default: the rig's ``input.path``).
     """
-
     scale: float = 1.0
     intensity: str | None = None
     panorama: str | None = None
@@ -261,7 +261,6 @@ def _check_rig(rig: Any) -> dict[str, Any]:
         raise InputError("not an envlight rig: expected a lights.json document with 'lights' and 'ambient'")
     if rig.get("frame", FRAME) != FRAME:
         raise InputError(f"rig frame {rig.get('frame')!r} is not {FRAME!r}")
-    from envlight.evaluate import rig_arrays
 
     ambient = rig["ambient"] if isinstance(rig["ambient"], dict) else {}
     # every number the exporters read: typed, finite and within ±1e30 (the field named);
@@ -365,7 +364,6 @@ def export_gltf(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
     }
     if nodes:
         scene["nodes"] = list(range(len(nodes)))
-    from envlight import __version__
 
     document: dict[str, Any] = {"asset": {"version": "2.0", "generator": f"envlight {__version__}"}, "scene": 0, "scenes": [scene]}
     if nodes:
@@ -618,8 +616,6 @@ def export_blender(rig: dict[str, Any], params: ExportParams) -> str:
     irradiance / max. The world shows the panorama (Environment Texture, unrotated at
     ``YAW_DEG = 0``) and lights with the rig's ambient mean radiance.
     """
-    from envlight import __version__
-
     method = params.intensity or "photometric"
     suns = []
     for index, light in enumerate(_lights(rig)):
@@ -679,7 +675,6 @@ def export_rig(rig: dict[str, Any], target: str, params: ExportParams | None = N
 
 def export_text(rig: dict[str, Any], target: str, params: ExportParams | None = None) -> str:
     """:func:`export_rig` serialised: deterministic JSON, or the script text."""
-    from envlight.io import dumps_json
 
     document = export_rig(rig, target, params)
     return document if isinstance(document, str) else dumps_json(document)

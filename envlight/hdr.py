@@ -45,6 +45,8 @@ import numpy as np
 
 from envlight import io
 from envlight.align import align_frames
+from envlight.capture import jpeg_round_trip
+from envlight.detect import contrast
 from envlight.errors import ImageShapeError, ParameterError, check_choice, check_range
 from envlight.frame import LUMA_REC709
 from envlight.io.merged import saturation_attributes
@@ -80,7 +82,6 @@ class MergeParams:
         ``2^align_bits`` pixels.
     samples, smoothness: ``cv2.createCalibrateDebevec`` sample count and λ.
     """
-
     response: str = "srgb"
     method: str = "debevec"
     saturation: int = 250
@@ -112,7 +113,6 @@ class PseudoHDRParams:
     response, method, saturation: as :class:`MergeParams`; the defaults are the thesis's
         tools (calibrated response, ``cv2.createMergeDebevec``).
     """
-
     exposures: int = 5
     stops: float = 2.0
     gamma: float = 2.2
@@ -154,7 +154,6 @@ class HDRResult:
     replaced_nonfinite: values of the OpenCV merge that were NaN/inf and replaced.
     shifts: ``(dx, dy)`` pixels applied to each frame by ``align`` (zeros otherwise).
     """
-
     radiance: np.ndarray
     clipped: np.ndarray
     underexposed: np.ndarray
@@ -598,8 +597,6 @@ def synthetic_exposures(codes: np.ndarray, schedule: Sequence[Exposure]) -> list
     ``codes``: ``(H, W, 3) uint8``; returns K ``uint8`` frames (OpenCV's ``convertTo`` with
     saturate_cast, as the thesis's implementation).
     """
-    from envlight.detect import contrast
-
     frames = []
     for e in schedule:
         g = contrast(codes, e.alpha, e.beta, saturate=255.0)
@@ -670,8 +667,6 @@ def simulate_bracket(radiance: np.ndarray, evs: Sequence[float], *, scale: float
     Returns (frames ``(H, W, 3) uint8``, times ``2^EV_j`` s), so the merge of the frames
     estimates ``scale · L``.
     """
-    from envlight.capture import jpeg_round_trip
-
     base = np.asarray(radiance, dtype=np.float32) * np.float32(scale)
     frames = []
     for ev in evs:

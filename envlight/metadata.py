@@ -40,6 +40,9 @@ from typing import Any
 
 import numpy as np
 
+from envlight.errors import ParameterError, check_range
+from envlight.frame import row_solid_angles
+
 GPANO_NS = "http://ns.google.com/photos/1.0/panorama/"
 _OFFSET = re.compile(r"^\s*([+-])(\d{1,2}):?(\d{2})\s*$")
 
@@ -80,7 +83,6 @@ class PhotoMetadata:
     ``sources``: field -> where its value came from ("xmp", "exif", "override");
     ``warnings``: every field that was present but unusable, or assumed.
     """
-
     heading_deg: float | None = None
     latitude: float | None = None
     longitude: float | None = None
@@ -511,8 +513,6 @@ def fill_unknown(image: np.ndarray, valid: np.ndarray, ambient: np.ndarray) -> n
     as darkness nor as light. ``image`` (H, W, 3), masks (H, W) bool; returns a new float32
     array (the input unchanged where known; zeros everywhere if nothing is known).
     """
-    from envlight.frame import row_solid_angles
-
     image = np.asarray(image, dtype=np.float32)
     valid = np.asarray(valid, dtype=bool)
     h, w = valid.shape
@@ -536,7 +536,6 @@ class PhotoOverrides:
     utc_offset_minutes: int | None = None
 
     def __post_init__(self) -> None:
-        from envlight.errors import check_range
 
         if self.latitude is not None:
             check_range("lat", self.latitude, -90.0, 90.0)
@@ -544,7 +543,6 @@ class PhotoOverrides:
             check_range("lon", self.longitude, -180.0, 360.0)
         if self.heading_deg is not None:
             check_range("heading", self.heading_deg)
-        from envlight.errors import ParameterError
 
         if self.utc_offset_minutes is not None and abs(self.utc_offset_minutes) > 14 * 60:
             raise ParameterError(f"utc-offset={self.utc_offset_minutes} min must be within ±14:00")
@@ -571,7 +569,6 @@ class PhotoOverrides:
 def parse_time_option(text: str) -> datetime:
     """``--time``: ISO 8601 (``2024-06-21T12:00:00``, optional ``+02:00``/``Z``) or EXIF
     ``2024:06:21 12:00:00``; raises ParameterError naming the accepted forms."""
-    from envlight.errors import ParameterError
 
     value = parse_exif_datetime(text)
     if value is not None:
@@ -586,7 +583,6 @@ def parse_time_option(text: str) -> datetime:
 
 def parse_offset_option(text: str) -> int:
     """``--utc-offset``: ``+HH:MM``/``-HH:MM`` or decimal hours (``-7``, ``5.5``) → minutes."""
-    from envlight.errors import ParameterError
 
     minutes = parse_utc_offset(text)
     if minutes is None:

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from envlight.ambient import sh_basis, sh_irradiance
-from envlight.errors import ParameterError, check_range
+from envlight.draw import display_image
+from envlight.errors import InputError, ParameterError, check_range
 from envlight.evaluate import downsample_truth
 from envlight.frame import LUMA_REC709, as_radiance, direction_grid, direction_to_pixel, row_solid_angles
 
@@ -46,7 +47,6 @@ class PreviewParams:
     ``bright_samples`` pixels of a ``fine_width`` copy are kept as separate directions, so a
     sun's shadow stays sharp). gap: pixels between the halves.
     """
-
     width: int = 640
     height: int = 360
     fov_deg: float = 50.0
@@ -223,7 +223,6 @@ def rig_effects(document: dict[str, Any]) -> dict[str, Any] | None:
     InputError naming the malformed field (``effects.lights`` a list of objects whose
     ``shadow`` is none/hard/soft; ``effects.shadows``/``effects.reflections`` objects;
     ``effective_radius_deg`` null or a number in [0, 180])."""
-    from envlight.errors import InputError
 
     effects = document.get("effects")
     if effects is None:
@@ -334,7 +333,6 @@ def render_preview(document: dict[str, Any], pixels: np.ndarray, params: Preview
     """Rig render (left) and panorama reference (right), tone-mapped together into one
     8-bit sRGB picture (:func:`envlight.draw.display_image`, same exposure for both halves)
     with a label on each half. ``pixels``: the ``(H, W, 3)`` linear panorama."""
-    from envlight.draw import display_image
 
     pixels = as_radiance(pixels, "panorama")
     hits = cast(params)

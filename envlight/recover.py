@@ -15,13 +15,22 @@ Pure functions on the analysis image ``(H, W, 3) float32`` (linear light, clip l
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from envlight.errors import ParameterError, check_choice, check_range
-from envlight.frame import direction_to_azimuth_elevation, nonzero_flat, row_solid_angles
+from envlight.frame import (
+    LUMA_REC709,
+    area_downsample,
+    cone_cosines,
+    direction_to_azimuth_elevation,
+    direction_to_pixel,
+    nonzero_flat,
+    pixel_to_direction,
+    row_solid_angles,
+)
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -57,7 +66,6 @@ class Blob:
     (equal-area cap), ``elevation_deg`` (of the core centre); ``irradiance``: its measured
     RGB ``Σ L Ω`` (a lower bound); ``cues``: :data:`FEATURES` values.
     """
-
     label: int
     rows: np.ndarray
     cols: np.ndarray
@@ -108,7 +116,6 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     ``clipped`` in [0, 1]; an image without clipped pixels has no blobs.
     """
     from envlight.detect import label_regions, luminance
-    from envlight.frame import LUMA_REC709
 
     h, w = clipped.shape
     mask = clipped >= BLOB_CLIPPED
@@ -153,7 +160,6 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
     import cv2
 
     from envlight.clipping import CLIP_TOLERANCE
-    from envlight.frame import pixel_to_direction
 
     h, w = labels.shape
     pixel_angle = math.pi / h
@@ -229,7 +235,6 @@ def _contour_centre(edge: np.ndarray, top: int, window_cols: np.ndarray, shape: 
     ``top``, panorama columns ``window_cols``, panorama ``shape``), or None — also when the
     centre lies farther than the blob's radius (at least 1°) from its ``core`` direction:
     then the edge is not a disc's contour."""
-    from envlight.frame import pixel_to_direction
 
     h, w = shape
     rows, cols = np.nonzero(edge)
@@ -299,7 +304,6 @@ class RecoverParams:
     max_blobs: only this many blobs (the most energetic) are estimated.
     work_width: blobs and their cues are found at most this wide (the prior's fitting width).
     """
-
     method: str = "prior"
     prior: Prior = PRIOR
     shrink: float = 0.0
@@ -394,8 +398,6 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
     """
-    from envlight.frame import LUMA_REC709
-
     h, w = clipped.shape
     owner = np.zeros((h, w), dtype=np.int32)
     nothing = RecoverResult(image=image, estimates=(), owner=owner)
@@ -403,7 +405,6 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         return nothing
     small_image, small_clipped, small_valid = image, clipped, valid
     if w > params.work_width:
-        from envlight.frame import area_downsample
 
         small_image = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32)
         small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32)
@@ -487,7 +488,6 @@ def sun_centre(blob: Blob) -> tuple[float, float, float]:
 def _core_disc(direction: tuple[float, float, float], radius_deg: float, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixels whose centres lie within ``radius_deg`` of ``direction`` (at least the one
     pixel containing it)."""
-    from envlight.frame import cone_cosines, direction_to_pixel
 
     rows, cols, cosine = cone_cosines(np.asarray(direction), math.radians(radius_deg), height, width)
     inside = cosine >= math.cos(math.radians(radius_deg))
@@ -507,7 +507,6 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     ``kind`` "sun" for a recognised sun's light; a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
     ``luma``: ``(H, W)`` luminance of the image before and after the estimate."""
-    from dataclasses import replace
 
     h, w = labels.shape
     omega_rows = row_solid_angles(h, w)

@@ -6,6 +6,8 @@ import functools
 
 import numpy as np
 
+from envlight.errors import check_choice
+
 
 def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
     """sRGB-encoded values → linear light (IEC 61966-2-1:1999, eq. for the decoding CCTF).
@@ -57,7 +59,6 @@ def linear_to_srgb_8bit(linear: np.ndarray, *, exposure: float = 1.0, curve: str
     """
     import cv2
 
-    from envlight.errors import check_choice
 
     check_choice("curve", curve, TONE_CURVES)
     lin = np.ascontiguousarray(linear, dtype=np.float32)

@@ -14,9 +14,20 @@ from typing import Any
 import numpy as np
 
 from envlight import io
-from envlight.cubemap import FACES, QUALITY_PRESETS, CubemapParams, equirect_to_layout, prepare, to_half
-from envlight.errors import ParameterError
+from envlight.cubemap import (
+    FACES,
+    QUALITY_PRESETS,
+    CubemapParams,
+    cube_to_equirect,
+    detect_layout,
+    equirect_to_layout,
+    prepare,
+    split,
+    to_half,
+)
+from envlight.errors import ImageShapeError, InputError, ParameterError, check_choice
 from envlight.limits import MAX_EQUIRECT_WIDTH, InputLimits
+from envlight.transfer import linear_to_srgb
 
 FORMATS = ("exr", "hdr", "png")
 #: Default EXR compression of cube maps: PIZ (lossless wavelet + Huffman): the fastest to
@@ -52,7 +63,6 @@ def write_cube_images(images: list[np.ndarray], paths: list[Path], fmt: str, dty
                       compression: str = EXR_COMPRESSION) -> None:
     """Write assembled cube images (or equirect panoramas) as EXR / HDR / PNG (sRGB, only
     for an LDR ``kind`` of input)."""
-    from envlight.transfer import linear_to_srgb
 
     if fmt == "png" and kind != "ldr":
         raise ParameterError("--format=png needs an LDR (JPEG/PNG/TIFF) input; use exr or hdr for HDR input")
@@ -130,7 +140,6 @@ class CubemapWork:
         """The work of a ``--quality`` preset (:data:`envlight.cubemap.QUALITY_PRESETS`);
         ``filter``/``dtype`` given explicitly override it; ``fields``: the CubemapParams
         fields (``face_size``, ``layout``, ``vcross_style``) and this class's others."""
-        from envlight.errors import check_choice
 
         check_choice("quality", quality, QUALITY_PRESETS)
         preset = QUALITY_PRESETS[quality]
@@ -161,9 +170,6 @@ def read_cube(path: str, layout: str, vcross_style: str | None, max_pixels: int)
     ``layout='auto'`` takes the EXR's ``envlight:layout`` attribute, else ``faces`` for a
     ``*_px.*`` name, else the image's aspect ratio (4:3 hcross, 3:4 vcross, 6:1 strip).
     """
-    from envlight.cubemap import detect_layout, split
-    from envlight.errors import ImageShapeError, InputError
-
     source = Path(path)
     attributes: dict[str, Any] = {}
     if source.suffix.lower() == ".exr" and source.exists():
@@ -210,7 +216,6 @@ class EquirectWork:
     def convert(self, path: str, output: str, fmt: str) -> tuple[Path, str, tuple[int, int]]:
         """Write ``path``'s panorama to ``output`` (its suffix replaced by ``fmt``'s); returns
         (the file written, the layout read, the panorama's (width, height))."""
-        from envlight.cubemap import cube_to_equirect
 
         faces, used, kind = read_cube(path, self.layout, self.vcross_style, self.max_pixels)
         size = self.width if self.width is not None else min(4 * faces[0].shape[0], MAX_EQUIRECT_WIDTH)
