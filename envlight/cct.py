@@ -137,7 +137,7 @@ def cct_ohno2013(rgb: np.ndarray) -> CCTResult:
 
     ``XYZ = M_sRGB · RGB`` (IEC 61966-2-1), ``(u, v) = (4X, 6Y) / (X + 15Y + 3Z)`` (CIE 1960
     UCS), then :func:`uv_to_cct_ohno2013`. Implemented here (checked against
-    colour-science in the tests) so that detection does not pay colour-science's ~1 s
+    colour-science in the tests) so that detection does not pay colour-science's slow
     import. Domain: linear sRGB ``(3,)``, any real; range: kelvin in [1000, 100000],
     |Duv| ≤ 0.05, else ``None`` with a reason.
     """

@@ -211,7 +211,7 @@ def grid_maps(ta: np.ndarray, tb: np.ndarray, width: int, height: int, columns: 
     u_top = _mirror_columns(u_right, ta.size, flip=width - 1.0, columns=columns)
     # -Y's u is +Y's upside down (a view); each side face's u is one row repeated (a
     # broadcast view): cv2.remap accepts both, and the six faces' maps then hold 4 N² floats
-    # instead of 9 (at 8K with 2048-px faces, 80 MB less per map set)
+    # instead of 9
     maps: dict[str, tuple[np.ndarray, np.ndarray]] = {
         "py": (u_top, v_top),
         "ny": (u_top[::-1], np.ascontiguousarray((height - 1.0) - v_top[::-1])),
@@ -378,8 +378,8 @@ def _faces_area(pixels: np.ndarray, size: int, targets: list[np.ndarray | None] 
     centre_maps, corner_maps_ = face_maps(fine, width, height), corner_maps(fine, width, height)
     release_freed_memory()
     faces: dict[str, np.ndarray] = {}
-    # scratch reused by the faces (fresh 150 MB per face at 8K cost more in page faults than the
-    # arithmetic): the corner samples, overwritten by their 2x2 sums (cv2.boxFilter reads row
+    # scratch reused by the faces (a fresh image-sized array per face costs more in page faults
+    # than the arithmetic): the corner samples, overwritten by their 2x2 sums (cv2.boxFilter reads row
     # i+1 before writing row i), and the centre samples a row band at a time (texels are independent).
     centre = np.empty((min(fine, _AREA_BAND_ROWS), fine, 3), np.float32)
     corner = np.empty(corner_maps_[0][0].shape + (3,), np.float32)
@@ -617,8 +617,8 @@ def cube_to_equirect(
     atlas = np.concatenate([np.asarray(f, dtype=np.float32) for f in faces], axis=1)
     interpolation = cv2.INTER_LINEAR if filter == "bilinear" else cv2.INTER_NEAREST
     out = np.empty((height, width, atlas.shape[2]), np.float32)
-    # bands of rows: the float64 direction and texel maps cost ≈ 170 B a pixel, which for
-    # a 16384-wide panorama was 23.7 GB at once (docs/robustness.md, limits)
+    # bands of rows: the float64 direction and texel maps cost ≈ 170 B a pixel, too much for
+    # a large panorama at once (docs/robustness.md, limits)
     elevation = frame.row_elevations(height)
     azimuth = frame.column_azimuths(width)
     rows = max(1, EQUIRECT_BAND_PIXELS // width)

@@ -83,10 +83,9 @@ def brute_force_irradiance(radiance: np.ndarray, normals: np.ndarray, *, chunk: 
     angles ``Ω_p``). ``radiance``: ``(H, W, 3)`` finite; ``normals``: unit ``(N, 3)``;
     ``quadrature``: :func:`irradiance_quadrature` of ``radiance``, if already computed;
     ``chunk`` normals at a time (32 keeps the (chunk, H·W) float32 temporaries near 4 MB for
-    a 256-column map: 1.5× faster than 256 at a time, measured once). Products and sums are float32 within
-    blocks of :data:`QUADRATURE_BLOCK` pixels, the block sums float64: 2.8× faster than
-    float64 throughout for 400 normals on a 256 × 128 map, measured once, and within 4e-7
-    of it there.
+    a 256-column map, faster than larger chunks). Products and sums are float32 within
+    blocks of :data:`QUADRATURE_BLOCK` pixels, the block sums float64: faster than float64
+    throughout, and within 4e-7 of it for 400 normals on a 256 × 128 map.
     Returns ``(N, 3)`` float64 (radiance units × sr). Cost ``O(N H W)``; downsample large
     maps first (:func:`downsample_truth`).
     """

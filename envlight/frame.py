@@ -206,7 +206,8 @@ def cone_cosines(direction: np.ndarray, angle: float, height: int, width: int) -
 def nonzero_flat(array: np.ndarray) -> np.ndarray:
     """``np.flatnonzero`` of a 2-D array — the same indices in the same raster order — with
     only the rows holding a nonzero value scanned: a label map's lights cover few rows of an
-    analysis image, and a full scan costs ~5 ms at 2048 × 1024 each time."""
+    analysis image, and a full scan of every pixel each time would cost more than the work
+    on those rows."""
     a = np.asarray(array)
     rows = np.flatnonzero(a.any(axis=1))
     if rows.size == 0:

@@ -501,7 +501,7 @@ METHODS: dict[str, Callable[[list[np.ndarray], np.ndarray, np.ndarray, MergePara
 
 #: Rows merged at a time by :func:`merge_bracket`: the merge is per pixel, so strips give the
 #: very values of one call while the methods' float temporaries (OpenCV's are K float32
-#: copies of the frames) stay a strip's size — an 8K pseudo-HDR peaked at 3.1 GB in one call.
+#: copies of the frames) stay a strip's size, not the image's.
 MERGE_ROWS = 256
 
 

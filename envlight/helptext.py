@@ -1,6 +1,6 @@
 """``envlight --help`` and ``envlight COMMAND --help`` answered without loading click.
 
-Starting click and the command modules took 2-3× the time of a bare ``python -c pass``
+Starting click and the command modules costs a multiple of a bare ``python -c pass``
 (docs/performance.md). For an 80-column terminal or a pipe (click's own fallback width), the texts
 click prints are stored in :mod:`envlight._helptexts`, generated from the commands
 themselves by ``python -m envlight.cli.helptext > envlight/_helptexts.py`` (a test fails

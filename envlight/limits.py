@@ -16,26 +16,24 @@ from envlight import DEFAULT_MAX_PIXELS
 #: Largest ``--max-pixels`` (65536 × 65536): the limit itself needs a limit.
 MAX_MAX_PIXELS = 1 << 32
 #: ``envlight cubemap --face-size`` N (the default, width/4, is capped at it: an 8K
-#: panorama's); the six faces' 6·N² texels must also be within ``--max-pixels``. A half
-#: hcross at 2048 took 3 s and 0.87 GB, at 3072 8 s and 1.76 GB, at 4096 12 s and 3.1 GB.
+#: panorama's); the six faces' 6·N² texels must also be within ``--max-pixels``; time and
+#: memory grow with N² (their cost at the bound: docs/robustness.md#limits, as for every bound).
 MAX_FACE_SIZE = 2048
 #: ``envlight equirect --width`` W (height W/2; the default, 4 × the face size, is capped
-#: at it); W·W/2 must also be within ``--max-pixels``. At 16384 the mapping took 21 s and
-#: the EXR's compression 23–35 s more, at 8192 a quarter of that.
+#: at it); W·W/2 must also be within ``--max-pixels``; the mapping and the EXR's compression
+#: grow with W².
 MAX_EQUIRECT_WIDTH = 8192
 #: ``envlight detect --analysis-width`` (wider than the input means the input's own width).
 MAX_ANALYSIS_WIDTH = 65536
 #: ``envlight preview --width`` (of each half) and ``--height``, and their product: the
-#: ray caster costs ≈ 3 s and 250 MB per million pixels of each half.
+#: ray caster's time and memory grow with the pixels of each half.
 MAX_PREVIEW_SIDE = 4096
 MAX_PREVIEW_PIXELS = 2048 * 1024
 #: Lights × pixels of one half that ``envlight preview`` shades (each light's shadow is
-#: traced over the floor: 256 lights at 640×360 took 4.7 s, 16 at 2048×1024 10 s, 256 at
-#: 2048×1024 over 100 s).
+#: traced over the floor: the time grows with lights × pixels).
 MAX_PREVIEW_LIGHT_PIXELS = 64 * 1024 * 1024
 #: ``envlight eval --normals`` and ``--truth-width``: the diffuse comparison costs
-#: normals × truth pixels, the shadow matte grows faster than the truth's pixels (2048
-#: columns with 10000 normals: 16 s and 1.4 GB; 1024 columns: 1.4 GB at any count).
+#: normals × truth pixels, the shadow matte grows faster than the truth's pixels.
 MAX_EVAL_NORMALS = 5000
 MAX_TRUTH_WIDTH = 1024
 #: ``envlight detect --max-lights`` and ``--rounds``; a lights.json read back (eval,

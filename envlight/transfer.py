@@ -51,9 +51,8 @@ def linear_to_srgb_8bit(linear: np.ndarray, *, exposure: float = 1.0, curve: str
     ``curve`` (:data:`TONE_CURVES`): ``"clip"``, ``t(x) = x``; ``"reinhard2"``, Reinhard's
     global operator ``x / (1 + x)`` (Reinhard et al. 2002, eq. 3) times 2, so that ``x ≥ 1``
     is white. For display: one 65536-entry table per curve, indexed by ``round(65535 · x)``,
-    the index computed in one OpenCV pass (``cv2.multiply`` to uint16 rounds and saturates:
-    2 ms instead of 34 ms for numpy's clip-scale-cast on a 2048×1024 RGB image, measured
-    once). Indexing moves ``x`` by at most half a step, i.e. the code by at most
+    the index computed in one OpenCV pass (``cv2.multiply`` to uint16 rounds and saturates,
+    an order of magnitude faster than numpy's clip-scale-cast). Indexing moves ``x`` by at most half a step, i.e. the code by at most
     ``max t' · 12.92 · 255 · 0.5 / 65535`` ≈ 0.05 before rounding, so rare codes at a
     rounding edge differ by 1. Domain: any real (NaN → 0); range: uint8 of the same shape.
     """

@@ -22,6 +22,8 @@ MAX_MODULE_LINES = 700
 #: "issue 17", "task #3", "(#12)", "issue-2 contract": this project's history, not a reason
 #: (another project's report, cited as ``owner/repo#N``, is a reference and allowed)
 ISSUE_REFERENCE = re.compile(r"\b(issue|task)[\s#-]*\d+|(?<![\w/])#\d+\b", re.IGNORECASE)
+#: a machine timing ("took 3 s", "43 ms", "measured once"): it belongs in docs/performance.md
+TIMING = re.compile(r"\b\d+(\.\d+)?\s?ms\b|\btook\s+[\d.]+\s?(s|min)\b|\b[\d.]+\s?s\b (before|after|against)|measured once", re.IGNORECASE)
 #: layer → the layers it may import at module level (docs/architecture.md's picture)
 LOWER = {"cli": {"cli", "jobs", "batch", "stages", "io", "base"}, "batch": {"batch", "jobs", "stages", "io", "base"},
          "jobs": {"jobs", "stages", "io", "base"}, "stages": {"stages", "io", "base"}, "io": {"io", "base"}, "base": {"base"}}
@@ -60,6 +62,16 @@ def test_no_comment_names_an_issue(path: Path) -> None:
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_no_comment_quotes_a_timing(path: Path) -> None:
+    import io
+    import tokenize
+
+    tokens = tokenize.generate_tokens(io.StringIO(path.read_text(encoding="utf-8")).readline)
+    hits = [(t.start[0], TIMING.search(t.string).group()) for t in tokens if t.type in (tokenize.COMMENT, tokenize.STRING) and TIMING.search(t.string)]
+    assert not hits, f"{path.name}: {hits}"
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_module_level_imports_run_down_the_layers(path: Path) -> None:
     here = _layer(_module_name(path))
     tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -77,4 +89,6 @@ def test_module_level_imports_run_down_the_layers(path: Path) -> None:
 def test_the_rules_catch_what_they_forbid() -> None:
     assert ISSUE_REFERENCE.search("# see issue 17") and ISSUE_REFERENCE.search("(issue-2 contract)") and ISSUE_REFERENCE.search("fixed in #12")
     assert not ISSUE_REFERENCE.search("# 16 lights, eq 4.2, 3 × 3 kernel") and not ISSUE_REFERENCE.search("opencv/opencv#24966")
+    assert TIMING.search("# took 3 s") and TIMING.search("5 ms for an 8K JPEG") and TIMING.search("1.5x faster, measured once")
+    assert not TIMING.search("radiance relative to exposure time 1 s") and not TIMING.search("EV 0 = 1 s")
     assert _layer("cli.detect") == "cli" and _layer("detect") == "stages" and _layer("io.exr") == "io" and _layer("frame") == "base"

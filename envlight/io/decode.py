@@ -30,8 +30,8 @@ FLOAT_CEILING = 1e30
 FLOAT_FLOOR = 1e-30
 
 #: Rows of the decoded image linearised at a time by :func:`_to_small_panorama` (rounded
-#: down to a multiple of the downsampling factor). Strips this small stay in cache: with two
-#: threads, 64-row strips took an 8K JPEG's linearise + downsample from 137 ms to 63 ms.
+#: down to a multiple of the downsampling factor). Strips this small stay in cache, which
+#: halves the linearise + downsample of a large JPEG (docs/performance.md).
 STRIP_ROWS = 64
 
 
@@ -138,12 +138,10 @@ def _to_small_panorama(raw: np.ndarray, path: str, *, linearise: bool, width: in
     multiple of the target each strip is reduced to its output rows (INTER_AREA with an
     integer factor is a box mean of factor × factor blocks, so strips give the same result
     as the whole image); otherwise each strip is reduced across (rows are independent) and
-    the result then down (area weights are separable; a 7680-px JPEG decoded at 1/2 took
-    96 MB and a whole-image pass before). The clipped fraction
+    the result then down (area weights are separable; no whole-image float copy). The clipped fraction
     is the box mean of "any channel at code 255" (or 65535), skipped for strips with no
-    such code (one max per strip: 5 ms for an 8K JPEG against 43 ms for the per-pixel
-    test). ``bgr``: ``raw`` is in OpenCV's channel order (or grey), reversed only once small
-    (an 8K BGR→RGB pass cost 0.18 s).
+    such code (one max per strip, far cheaper than the per-pixel test). ``bgr``: ``raw`` is in
+    OpenCV's channel order (or grey), reversed only once small (no full-size BGR→RGB pass).
     """
     cv2 = _cv2()
     h, w = raw.shape[:2]

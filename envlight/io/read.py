@@ -127,8 +127,8 @@ _EXR_TYPES = {"HALF": np.float16, "FLOAT": np.float32, "UINT": np.uint32}
 def _read_exr(path: Path, width: int | None = None) -> Panorama:
     """An EXR's colour (half/float; RGB, RGBA or Y) as a Panorama, read in strips of
     scanlines: at full size into one float32 array, or with ``width`` area-downsampled to
-    that many columns as it is read, so the full-size image never exists (an 8K float EXR:
-    a 6 MB strip at a time instead of three 384 MB copies).
+    that many columns as it is read, so the full-size image never exists (a strip at a time
+    instead of full-size copies).
 
     Strips as :func:`~envlight.io.decode._hdr_in_strips` makes them; a merged bracket's
     saturation (:mod:`envlight.io.merged`) is taken at full size, per strip, and

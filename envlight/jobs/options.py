@@ -39,8 +39,8 @@ class DetectJob:
     images: bool = True  # write mask.png and overlay.jpg
     #: decode JPEGs at 1/2, 1/4 or 1/8 size in the DCT domain, as far as the result is
     #: still ≥ analysis_width wide (see :func:`envlight.jobs.photo.decode_reduction`,
-    #: io.read_panorama's bias note): on by default (an 8K JPEG decoded at 2048 columns: a
-    #: quarter of the decode's time and none of its 96 MB; no error added, docs/accuracy.md);
+    #: io.read_panorama's bias note): on by default (a fraction of the decode's time and
+    #: memory, no error added: docs/performance.md, docs/accuracy.md);
     #: ``analysis_width=None`` (``--quality best``) decodes every pixel
     fast_decode: bool = True
     #: Photo-sphere metadata and the sun (docs/sun.md): read the file's GPano XMP / EXIF,

@@ -46,7 +46,7 @@ def meanwhile(function: Callable[..., Any], *args: Any, **kwargs: Any) -> Future
 def _prepare_detection() -> None:
     """Import what detection uses, build the CCT method's Planckian table, and run the
     clipped-light estimate once on a tiny photo (its first call pays OpenCV's and LAPACK's
-    set-up, 15–40 ms, which would otherwise fall on the first real photo)."""
+    set-up, which would otherwise fall on the first real photo)."""
     from envlight import cct, draw, effects, metadata, recover, rig, sun  # noqa: F401
 
     cct.planckian_table()
@@ -62,7 +62,7 @@ def prepare_detection() -> Future[None]:
 
     :func:`read_for_detect` starts it just before decoding (after the metadata, whose
     Python work would otherwise share the GIL with it): the decode releases the GIL, so the
-    imports and the table (≈ 0.08 s) are done meanwhile on the other core;
+    imports and the table are done meanwhile on the other core (docs/performance.md);
     :func:`detect_panorama` waits for it first. Safe because envlight's module-level imports
     form no cycle (concurrent imports of a cycle could deadlock).
     """
@@ -228,8 +228,8 @@ def _rolled(image: np.ndarray, clipped: np.ndarray | None, valid: np.ndarray | N
 
 #: A partial panorama's canvas is analysed at no more than this many times the stored
 #: image's pixels (or :data:`DEFAULT_ANALYSIS_WIDTH` × half of it, if that is more): the
-#: unknown area carries no information, and a 100 KB JPEG whose GPano claims a 16000×8000
-#: canvas around a 512×256 crop took 10 GB and 31 s with ``--quality best`` (no cap).
+#: unknown area carries no information, and without a cap a 100 KB JPEG whose GPano claims a
+#: 16000×8000 canvas around a tiny crop would cost a full-size canvas (docs/robustness.md).
 CANVAS_FACTOR = 16
 
 

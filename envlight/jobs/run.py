@@ -102,7 +102,7 @@ def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
     """The thesis's §4.4 stage: an LDR input's pseudo-HDR as ``hdr.exr`` (float), written by
     :func:`envlight.io.write_merge` as ``envlight hdr`` writes it (the same header attributes;
     no mask); an HDR input is already HDR and gets no artefact."""
-    from envlight.hdr import PseudoHDRParams, panorama_codes, pseudo_hdr  # 10 ms, only when run runs
+    from envlight.hdr import PseudoHDRParams, panorama_codes, pseudo_hdr  # here: not on every detect
 
     params = PseudoHDRParams()
 
