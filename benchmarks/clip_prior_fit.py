@@ -36,9 +36,14 @@ from photo_bench import SUN_SCENES, scene_paths  # noqa: E402
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
-from envlight.detect import LUMA_REC709, luminance  # noqa: E402
+from envlight.detect import luminance  # noqa: E402
 from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
-from envlight.frame import angular_distance_deg, area_downsample, row_solid_angles  # noqa: E402
+from envlight.frame import (  # noqa: E402
+    LUMA_REC709,  # noqa: E402
+    angular_distance_deg,
+    area_downsample,
+    row_solid_angles,
+)
 from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs, share_to_log_gain  # noqa: E402
 
 

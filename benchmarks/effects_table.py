@@ -129,8 +129,8 @@ def main() -> None:
     print()
     print("| lights | fit_rig ms (400 normals, random rig and truth, median of 20) |")
     print("|---|---|")
-    from envlight.effects import fit_rig
     from envlight.evaluate import fibonacci_normals
+    from envlight.scoring import fit_rig
 
     normals = fibonacci_normals(EffectsParams().normals)
     rng = np.random.default_rng(0)
@@ -219,7 +219,8 @@ def next_step_table(scenes: list, step: float) -> None:
     rise of the summed error that would keep the mean within 10 % of the full rig's."""
     import itertools
 
-    from envlight.effects import _Light, _merged_rig, fold_into_sh, merge_into_sh
+    from envlight.effects import _Light, _merged_rig
+    from envlight.merging import fold_into_sh, merge_into_sh
 
     print()
     print(f"| scene (max_step_increase {step}) | lights | diffuse err adaptive | cheapest next step | its rise | next | its rise |")

@@ -36,11 +36,16 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from envlight import io  # noqa: E402
 from envlight.capture import CaptureParams, photograph  # noqa: E402
-from envlight.detect import LUMA_REC709, detect, luminance  # noqa: E402
+from envlight.detect import detect, luminance  # noqa: E402
 from envlight.evaluate import brute_force_irradiance, downsample_truth, fibonacci_normals, relative_rmse, rig_irradiance  # noqa: E402
-from envlight.frame import angular_distance_deg, row_elevations, row_solid_angles  # noqa: E402
+from envlight.frame import (  # noqa: E402
+    LUMA_REC709,  # noqa: E402
+    angular_distance_deg,
+    row_elevations,
+    row_solid_angles,
+)
 from envlight.jobs import DetectJob, detect_file  # noqa: E402
-from envlight.sun import solar_position  # noqa: E402
+from envlight.solar import solar_position  # noqa: E402
 
 SCENES = {"city": "morning", "sunrise": "morning", "sunset": "evening"}
 PLACE = (48.8566, 2.3522, 35.0)  # Paris: lat, lon, altitude (m)

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from envlight.detect import at_clip_level, light_properties, luminance
+from envlight.clipping import at_clip_level
+from envlight.detect import light_properties, luminance
 from envlight.errors import check_choice, check_range
 from envlight.frame import (
     LUMA_REC709,

@@ -14,25 +14,20 @@ from synthetic import SyntheticLight, render_lights, textured_background
 
 from envlight import io
 from envlight.ambient import sh_basis, sh_project
-from envlight.effects import (
-    EffectsParams,
-    Scorer,
-    apply_effects,
-    decide_effects,
-    effective_radius_deg,
-    fit_rig,
-    fold_into_sh,
-    log_luminance_stats,
-    merge_direction,
-    merge_into_sh,
-    penumbra_ratio,
-    prepare_scoring,
-    sh_directional_fraction,
-)
+from envlight.effects import EffectsParams, apply_effects, decide_effects, prepare_scoring
 from envlight.errors import ParameterError
 from envlight.evaluate import brute_force_irradiance, downsample_truth, fibonacci_normals, relative_rmse, rig_irradiance
 from envlight.frame import angular_distance_deg
 from envlight.jobs import DetectJob, detect_file
+from envlight.merging import fold_into_sh, merge_direction, merge_into_sh
+from envlight.scoring import (
+    Scorer,
+    effective_radius_deg,
+    fit_rig,
+    log_luminance_stats,
+    penumbra_ratio,
+    sh_directional_fraction,
+)
 
 H, W = 128, 256
 Y0 = 0.282095
@@ -174,8 +169,7 @@ def test_effective_radius_of_a_uniform_disc_is_its_radius():
 
 def _effective_radius_everywhere(pixels: np.ndarray, direction: np.ndarray, radius_deg: float) -> float:
     """effective_radius_deg's definition evaluated on every pixel (no row/column window)."""
-    from envlight.detect import LUMA_REC709
-    from envlight.frame import direction_grid, row_solid_angles
+    from envlight.frame import LUMA_REC709, direction_grid, row_solid_angles
 
     h, w = pixels.shape[:2]
     radius = max(radius_deg, 1.5 * 180.0 / h)

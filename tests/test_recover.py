@@ -16,9 +16,15 @@ from synthetic import sunny_scene, textured_background
 from envlight import io
 from envlight.capture import CaptureParams, exposure_scale, photograph
 from envlight.clipping import at_clip_level
-from envlight.detect import LUMA_REC709, DetectParams, detect, luminance
+from envlight.detect import DetectParams, detect, luminance
 from envlight.effects import apply_effects
-from envlight.frame import angular_distance_deg, azimuth_elevation_to_direction, pixel_to_direction, row_solid_angles
+from envlight.frame import (
+    LUMA_REC709,
+    angular_distance_deg,
+    azimuth_elevation_to_direction,
+    pixel_to_direction,
+    row_solid_angles,
+)
 from envlight.jobs import DetectJob, detect_panorama
 from envlight.recover import RecoverParams, clipped_blobs, recover_clipped, small_circle_centre, sun_centre
 from envlight.transfer import srgb_to_linear

@@ -28,8 +28,8 @@ from envlight.jobs.options import DEFAULT_ANALYSIS_WIDTH, DetectJob
 
 if TYPE_CHECKING:  # imported where used: detection's own modules load beside the decode
     from envlight.detect import DetectResult
-    from envlight.effects import Scorer
     from envlight.metadata import Crop, PhotoMetadata
+    from envlight.scoring import Scorer
 
 
 def meanwhile(function: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
