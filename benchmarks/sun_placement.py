@@ -1,0 +1,175 @@
+"""Where a recognised sun is placed in a phone photo, against the truth's dominant source.
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/sun_placement.py --holdout /tmp/blobs.npz
+[--captures mean,geometric] [--methods shipped,gradient,widest-row]``
+
+For each sun scene of the 28 (photo_bench.SUN_SCENES) with a dominant compact source in its
+HDR (``envlight.evaluate.dominant_source``) and each capture, the photo's clipped-light
+estimate (:func:`envlight.recover.recover_clipped`, the prior fitted on the other scenes
+with ``--holdout``) is made; for the blob recognised as the sun, each placement method's
+direction is compared with the truth's source. Methods:
+
+* ``shipped``: :func:`envlight.recover.sun_centre` (the small circle through the white
+  core's bright edge, else the core's depth-weighted centroid);
+* ``gradient``: the point where the great circles along the log-luminance gradients of the
+  unclipped, bright pixels within 3 pixels of the blob converge (least squares on the
+  sphere: the eigenvector of ``Σ Ω n nᵀ`` of smallest eigenvalue, ``n = p × t``);
+* ``widest-row``: ``shipped``, lowered to the elevation of the blob's widest row
+  (``n_row cos(el)``) when the blob's lowest pixel in the centre's column is within 10° of
+  the horizon and that row lies above it.
+
+``--synthetic``: instead, the synthetic clear skies of ``tests/synthetic.sunny_scene``
+(Perez-like, brighter towards the horizon, a known sun) at 4°, 8°, 12° and 20° elevation,
+under mean and geometric metering at 0 and +1 EV.
+
+Prints every case's angle per method and, per method, how many are within 3°. Trials only:
+the package ships ``shipped`` (docs/accuracy.md, "One photo").
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import numpy as np  # noqa: E402
+from photo_bench import SUN_SCENES, fit_prior, load_blobs, scene_paths  # noqa: E402
+
+from envlight import io  # noqa: E402
+from envlight.capture import CAPTURES, photograph  # noqa: E402
+from envlight.clipping import analysis_image  # noqa: E402
+from envlight.detect import luminance  # noqa: E402
+from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
+from envlight.frame import (  # noqa: E402
+    angular_distance_deg,
+    area_downsample,
+    azimuth_elevation_to_direction,
+    direction_to_azimuth_elevation,
+    direction_to_pixel,
+    pixel_to_direction,
+    row_solid_angles,
+)
+from envlight.recover import BLOB_CLIPPED, CONTOUR_LUMINANCE, Blob, RecoverParams, recover_clipped, sun_centre  # noqa: E402
+
+HORIZON_CUT_DEG = 10.0
+
+
+def gradient_centre(image: np.ndarray, clipped: np.ndarray, blob: Blob, band_px: float = 3.0) -> np.ndarray | None:
+    """Where the log-luminance gradients around ``blob`` converge (see the module docstring)."""
+    import cv2
+
+    h, w = clipped.shape
+    logl = np.log(np.maximum(luminance(image).astype(np.float64), 1e-4))
+    inside = np.zeros((h, w), np.uint8)
+    inside[blob.rows, blob.cols] = 1
+    tiled = np.concatenate([inside[:, -w // 2:], inside, inside[:, : w // 2]], axis=1)  # distances across the seam
+    dist = cv2.distanceTransform((1 - tiled).astype(np.uint8), cv2.DIST_L2, 5)[:, w // 2: w // 2 + w]
+    ring = (dist > 0) & (dist <= band_px) & (clipped < BLOB_CLIPPED) & (np.exp(logl) >= CONTOUR_LUMINANCE)
+    ring[0, :] = ring[-1, :] = False
+    r, c = np.nonzero(ring)
+    if r.size < 8:
+        return None
+    cf, rf = c.astype(np.float64), r.astype(np.float64)
+    p = pixel_to_direction(cf, rf, w, h)
+    du = pixel_to_direction((cf + 1) % w, rf, w, h) - pixel_to_direction((cf - 1) % w, rf, w, h)
+    dv = pixel_to_direction(cf, rf + 1, w, h) - pixel_to_direction(cf, rf - 1, w, h)
+    lu = (logl[r, (c + 1) % w] - logl[r, (c - 1) % w]) / np.linalg.norm(du, axis=1)
+    lv = (logl[r + 1, c] - logl[r - 1, c]) / np.linalg.norm(dv, axis=1)
+    t = lu[:, None] * du / np.linalg.norm(du, axis=1)[:, None] + lv[:, None] * dv / np.linalg.norm(dv, axis=1)[:, None]
+    g = np.linalg.norm(t, axis=1)
+    ok = g > 1e-6
+    n = np.cross(p[ok], t[ok] / g[ok][:, None])
+    m = (n * row_solid_angles(h, w)[r[ok]][:, None]).T @ n
+    s = np.linalg.eigh(m)[1][:, 0]
+    return s if s @ np.asarray(blob.direction) >= 0 else -s
+
+
+def widest_row_centre(blob: Blob, shape: tuple[int, int]) -> np.ndarray:
+    """``shipped``, lowered to the widest row of a blob cut by the horizon (module docstring)."""
+    h, w = shape
+    centre = np.asarray(sun_centre(blob))
+    u, _ = direction_to_pixel(centre, w, h)
+    near = np.abs((blob.cols - int(u) % w + w // 2) % w - w // 2) <= 1
+    elevation_rows = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
+    if not near.any() or elevation_rows[int(blob.rows[near].max())] > HORIZON_CUT_DEG:
+        return centre
+    widest = float(elevation_rows[int(np.argmax(np.bincount(blob.rows, minlength=h) * np.cos(np.radians(elevation_rows))))])
+    azimuth, elevation = direction_to_azimuth_elevation(centre)
+    if widest <= 0.0 or widest >= math.degrees(float(elevation)):
+        return centre
+    return azimuth_elevation_to_direction(azimuth, math.radians(widest))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="photo_bench's blob collection: each scene's prior fitted on the others")
+    parser.add_argument("--captures", default=",".join(CAPTURES))
+    parser.add_argument("--methods", default="shipped,gradient,widest-row")
+    parser.add_argument("--synthetic", action="store_true", help="the synthetic skies of tests/synthetic.py instead of the corpus")
+    args = parser.parse_args()
+    blobs = load_blobs(args.holdout) if args.holdout else None
+    methods = args.methods.split(",")
+    angles: dict[str, list[float]] = {m: [] for m in methods}
+    print("| scene | capture | " + " | ".join(methods) + " |\n|---|---|" + "---|" * len(methods))
+    for name, key, capture, image, clipped, params in (synthetic_cases() if args.synthetic else corpus_cases(args, blobs)):
+        suns = [e.blob for e in recover_clipped(image, clipped, params).estimates if e.kind == "sun"]
+        if not suns:
+            print(f"| {name} | {capture} | " + " | ".join("no sun" for _ in methods) + " |")
+            continue
+        small = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32) if image.shape[1] > params.work_width else image
+        small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32) if image.shape[1] > params.work_width else clipped
+        found = {"shipped": np.asarray(sun_centre(suns[0])), "gradient": gradient_centre(small, small_clipped, suns[0]),
+                 "widest-row": widest_row_centre(suns[0], small_clipped.shape)}
+        cells = []
+        for method in methods:
+            angle = math.nan if found[method] is None else float(angular_distance_deg(found[method], key))
+            angles[method].append(angle)
+            cells.append(f"{angle:.1f}°")
+        print(f"| {name} | {capture} | " + " | ".join(cells) + " |")
+    for method in methods:
+        values = angles[method]
+        print(f"{method}: {sum(a <= 3.0 for a in values)} of {len(values)} recognised suns within 3°, median {np.nanmedian(values):.2f}°")
+    return 0
+
+
+def corpus_cases(args: argparse.Namespace, blobs: dict[str, np.ndarray] | None):
+    """(name, the truth's source direction, capture, analysis image, clipped map, params) of every corpus case."""
+    paths, tmp = scene_paths(), Path(tempfile.mkdtemp())
+    for name in [s for s in SUN_SCENES if s in paths]:
+        truth = io.read_panorama(paths[name]).pixels
+        key, _, _ = dominant_source(truth, EvalParams())
+        if key is None:
+            continue
+        params = RecoverParams() if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=name))
+        for capture in args.captures.split(","):
+            file = tmp / f"{name}-{capture}.png"
+            io.write_image(file, photograph(truth, CAPTURES[capture]))
+            image, clipped = analysis_image(io.read_panorama(file, analysis_width=2048).pixels, 2048, clip_level=1.0)
+            yield name, key, capture, image, clipped, params
+
+
+def synthetic_cases():
+    """The same for tests/synthetic.sunny_scene skies (see the module docstring)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from synthetic import sunny_scene
+
+    from envlight.capture import CaptureParams
+    from envlight.clipping import at_clip_level
+    from envlight.transfer import srgb_to_linear
+
+    for elevation in (4.0, 8.0, 12.0, 20.0):
+        scene, truth = sunny_scene(sun_elevation_deg=elevation)
+        for capture in (CaptureParams("mean"), CaptureParams("geometric"), CaptureParams("mean", ev=1.0), CaptureParams("geometric", ev=1.0)):
+            linear = srgb_to_linear(photograph(scene, capture) / np.float32(255.0))
+            yield (f"sun at {elevation:g}°", np.asarray(truth["direction"]), f"{capture.metering} {capture.ev:+g} EV", linear,
+                   at_clip_level(linear, 1.0).astype(np.float32), RecoverParams())
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
