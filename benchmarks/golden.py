@@ -12,7 +12,7 @@ Commands: detect (balanced, fast, best, --thesis, --rig full, --keep-stages, --p
 --recover clip-gain/none, place/time options), run, cubemap (several layouts and formats),
 equirect, hdr (pseudo and bracket), export (every target), eval, preview.
 
-Digests: JSON with every ``envlight_version`` and timing key removed and the output folder
+Digests: JSON (its key order kept) with every ``envlight_version`` and timing key removed and the output folder
 and this checkout's path replaced by placeholders (so worktrees compare); images by their
 decoded pixels (EXR also by their header attributes, minus the version). ``--compare`` prints
 each file whose digest changed, appeared or disappeared, and exits 1 if any did.
@@ -54,7 +54,7 @@ def digest(path: Path, base: Path) -> str:
     if suffix == ".json":
         text = data.decode()
         lines = [json.loads(line) for line in text.splitlines() if line.strip()] if path.name.endswith("summary.json") else [json.loads(text)]
-        canon = json.dumps(scrub(lines), sort_keys=True).replace(str(base), "<out>").replace(str(ROOT), "<root>")
+        canon = json.dumps(scrub(lines)).replace(str(base), "<out>").replace(str(ROOT), "<root>")  # key order kept: byte-for-byte
         return hashlib.sha256(canon.encode()).hexdigest()
     if suffix == ".exr":
         import OpenEXR

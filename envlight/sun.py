@@ -412,12 +412,12 @@ def cross_check(prior: float, prior_range: tuple[float, float] | None, sky_model
 def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *, width: int, height: int, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Add the sun and orientation to a ``lights.json`` document (a new dict is returned).
 
-    Per light, with a heading: ``compass_azimuth_deg`` and ``world_direction_enu``
-    (east, north, up). The sun light also gets ``kind: "sun"``, its updated direction /
+    The sun light gets ``kind: "sun"``, its updated direction /
     ``pixel`` (in a ``width`` × ``height`` canvas) / irradiance, ``irradiance_source`` and
     ``sun_match_deg``. Blocks: ``metadata`` (what was found and used), ``orientation``
     (heading and its source, or that directions are camera-frame only) and ``sun``.
-    ``extra`` goes into the ``metadata`` block (e.g. the applied ``--yaw``).
+    ``extra`` goes into the ``metadata`` block (e.g. the applied ``--yaw``). Each light's
+    compass direction is added by :func:`orient_lights`, once the rig is final.
     """
     out = dict(document)
     lights = [dict(light) for light in document.get("lights", [])]
@@ -439,9 +439,6 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
                 record["irradiance_measured"] = sun.record["irradiance_measured"]
             if "nearest_light_angle_deg" in sun.record:
                 record["sun_match_deg"] = sun.record["nearest_light_angle_deg"]
-        if heading is not None:
-            record["compass_azimuth_deg"] = round_sig(compass_azimuth_deg(light.azimuth_deg, heading))
-            record["world_direction_enu"] = [round_sig(c) for c in world_direction(light.azimuth_deg, light.elevation_deg, heading)]
     out["lights"] = lights
     block = metadata.record() if metadata is not None else {"found": False}
     block.update(extra or {})
@@ -463,9 +460,10 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
 
 
 def orient_lights(document: dict[str, Any]) -> dict[str, Any]:
-    """(Re)compute every light's ``compass_azimuth_deg`` and ``world_direction_enu`` from
-    the document's ``orientation.heading_deg`` (after later steps merged or replaced light
-    records); a document without a heading is returned unchanged."""
+    """Every light's ``compass_azimuth_deg`` and ``world_direction_enu`` (east, north, up),
+    from its azimuth and elevation and the document's ``orientation.heading_deg``: the one
+    place they are computed, run on the final rig (after the adaptive step merged or
+    replaced light records); a document without a heading is returned unchanged."""
     heading = (document.get("orientation") or {}).get("heading_deg")
     if heading is None:
         return document
