@@ -126,11 +126,23 @@ def as_log_gain(z: np.ndarray, data: dict[str, np.ndarray], target: str) -> np.n
     return z if target == "log-gain" else share_to_log_gain(z, data["x"][:, FEATURES.index("log_energy_share")])
 
 
+#: The shipped prior's target: the mean log gain of two log-gain models, one on every cue,
+#: one on every cue but the ground against the sky (the newest cue's weight halved).
+PAIR = "log-gain-pair"
+#: What the second model of the pair leaves out.
+PAIR_WITHOUT = "log_ground_over_sky"
+TARGETS = (PAIR, "log-gain", "logit-share", "both")
+
+
 def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str = "log-gain") -> np.ndarray:
     """Each scene's blobs' log gain predicted by the model fitted on the other scenes'
-    blobs; ``target`` "both": the mean of the two models' log gains (the shipped prior)."""
+    blobs; ``target`` "both": the mean of the log-gain and logit-share models' log gains;
+    :data:`PAIR`: the mean of the log-gain models with and without :data:`PAIR_WITHOUT`."""
     if target == "both":
         return 0.5 * (held_out(data, columns, "log-gain") + held_out(data, columns, "logit-share"))
+    if target == PAIR:
+        without = [c for c in (columns or []) if c != FEATURES.index(PAIR_WITHOUT)]
+        return 0.5 * (held_out(data, columns, "log-gain") + held_out(data, without, "log-gain"))
     pred = np.zeros_like(data["y"])
     x = data["x"][:, columns] if columns is not None else np.zeros((len(data["y"]), 0))
     y, weight = targets(data, target)
@@ -143,16 +155,23 @@ def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str
 
 
 def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target: str = "log-gain") -> Prior:
-    """The prior fitted on every scene but ``exclude`` (``target``: one of
-    envlight.recover.PRIOR_TARGETS, or "both", the mean of the two), its sigma the held-out
+    """The prior fitted on every scene but ``exclude`` (``target``: one of :data:`TARGETS`),
+    its sigma the held-out
     RMS log error (energy-weighted) over the fitted scenes' own leave-one-out predictions."""
     keep = data["scene"] != exclude if exclude is not None else np.ones(len(data["y"]), dtype=bool)
     subset = {k: v[keep] for k, v in data.items()}
     train = fitted(subset)
     members = []
-    for name in ("log-gain", "logit-share") if target == "both" else (target,):
+    for name in ("log-gain", "logit-share") if target == "both" else ("log-gain",) if target == PAIR else (target,):
         y, weight = targets(subset, name)
         members.append((name, tuple(float(b) for b in fit(subset["x"][train], y[train], weight[train]))))
+    if target == PAIR:  # the model without the cue, its coefficient 0
+        y, weight = targets(subset, "log-gain")
+        x = subset["x"][train].copy()
+        x[:, FEATURES.index(PAIR_WITHOUT)] = 0.0
+        beta = fit(x, y[train], weight[train])
+        beta[1 + FEATURES.index(PAIR_WITHOUT)] = 0.0
+        members.append(("log-gain", tuple(float(b) for b in beta)))
     pred = held_out(subset, list(range(len(FEATURES))), target)
     big = subset["weight"] >= MIN_SHARE
     sigma, _ = scores(pred[big], subset["y"][big], subset["weight"][big])
@@ -163,7 +182,7 @@ def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cache", type=Path, help="read the collected blobs from this .npz, or write them there")
-    parser.add_argument("--target", choices=("both", "log-gain", "logit-share"), default="log-gain", help="what the printed prior models (shipped: log-gain)")
+    parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"what the printed prior models (shipped: {PAIR})")
     args = parser.parse_args()
     if args.cache and args.cache.exists():
         data = dict(np.load(args.cache))
@@ -187,7 +206,10 @@ def main() -> None:
     row("constant gain", held_out(data, None))
     for i, name in enumerate(FEATURES):
         row(f"{name} only", held_out(data, [i]))
-    row("all cues, log gain (shipped)", held_out(data, list(range(len(FEATURES)))))
+    every = list(range(len(FEATURES)))
+    row("all cues, log gain", held_out(data, every))
+    row(f"all cues but {PAIR_WITHOUT}, log gain (the prior before it)", held_out(data, [c for c in every if c != FEATURES.index(PAIR_WITHOUT)]))
+    row("mean of the two log-gain models (shipped)", held_out(data, every, PAIR))
     row("all cues, logit share", held_out(data, list(range(len(FEATURES))), "logit-share"))
     row("all cues, mean of both", held_out(data, list(range(len(FEATURES))), "both"))
     prior = fit_prior(data, target=args.target)

@@ -76,7 +76,7 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
     return dict(np.load(path))
 
 
-def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain"):
+def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair"):
     from clip_prior_fit import fit_prior as fit
 
     return fit(blobs, exclude=exclude, target=target)
@@ -112,7 +112,7 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
-        shrink: float = RecoverParams.shrink, target: str = "log-gain", overrides: dict[str, float] | None = None) -> list[dict[str, object]]:
+        shrink: float = RecoverParams.shrink, target: str = "log-gain-pair", overrides: dict[str, float] | None = None) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only."""
     rows: list[dict[str, object]] = []
@@ -223,7 +223,8 @@ def main() -> None:
                         help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
     parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
-    parser.add_argument("--target", choices=("both", "log-gain", "logit-share"), default="log-gain", help="with --holdout: what the prior models (shipped: log-gain)")
+    parser.add_argument("--target", choices=("log-gain-pair", "log-gain", "logit-share", "both"), default="log-gain-pair",
+                        help="with --holdout: what the prior models (shipped: log-gain-pair, clip_prior_fit.PAIR)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="a RecoverParams field for 'new' (trials), e.g. --set sun_disc_radius_deg=20")
     parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")

@@ -36,7 +36,8 @@ if TYPE_CHECKING:
     from envlight.detect import Light
 
 #: Cue names, in the order of the model's coefficients (after the intercept).
-FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log_scene_mean", "log_clipped_share", "log_energy_share")
+FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log_scene_mean", "log_clipped_share", "log_energy_share",
+            "log_ground_over_sky")
 
 #: Pixels at least this clipped belong to a blob.
 BLOB_CLIPPED = 0.5
@@ -144,7 +145,8 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
         return []
     by_blob = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
-    scene = {"log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8))}
+    scene = {"log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
+             "log_ground_over_sky": ground_over_sky(luma, clipped, valid)}
     blobs = []
     for index in order:
         rows, cols = np.divmod(pixels[by_blob[bounds[index]:bounds[index + 1]]], w)
@@ -152,6 +154,33 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
                            float(area[index]), flux[index],
                            scene | {"log_energy_share": math.log(max(float(energy[index]) / max(total, 1e-300), 1e-12))}))
     return blobs
+
+
+#: Rows within this elevation (degrees) of the horizon count as neither ground nor sky in
+#: :func:`ground_over_sky`.
+HORIZON_BAND_DEG = 10.0
+
+
+def ground_over_sky(luma: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """The scene's ground against its sky: ``log(median Y below −10° / median Y above
+    +10°)`` over the unclipped (and known, ``valid``) pixels of a luminance map ``luma``
+    ``(H, W)`` ≥ 0; 0 when either side has fewer than 16 such pixels.
+
+    A clear sun lights the ground far above the sky's level, a hazy sun or an overcast sky
+    little (outdoors the ground's share of the irradiance grows with the direct beam, the
+    contrast between sunlit and shadowed ground reads); among the corpus's top
+    clipped blobs it is the cue that best predicts what the other seven leave unexplained
+    (r = 0.40 with their held-out residual, docs/accuracy.md "One photo"). Range: log of a
+    ratio, floored at :data:`LOG_FLOOR` on each side.
+    """
+    h = luma.shape[0]
+    elevation = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
+    known = clipped < BLOB_CLIPPED if valid is None else (clipped < BLOB_CLIPPED) & valid
+    ground = luma[(elevation < -HORIZON_BAND_DEG)[:, None] & known]
+    sky = luma[(elevation > HORIZON_BAND_DEG)[:, None] & known]
+    if ground.size < 16 or sky.size < 16:
+        return 0.0
+    return math.log(max(float(np.median(ground)), LOG_FLOOR) / max(float(np.median(sky)), LOG_FLOOR))
 
 
 def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.ndarray, label: int, rows: np.ndarray, cols: np.ndarray,
@@ -221,6 +250,7 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
         "log_scene_mean": scene["log_scene_mean"],
         "log_clipped_share": scene["log_clipped_share"],
         "log_energy_share": scene["log_energy_share"],
+        "log_ground_over_sky": scene["log_ground_over_sky"],
     }
     return Blob(label=label, rows=rows, cols=cols, direction=tuple(float(c) for c in direction),  # type: ignore[arg-type]
                 solid_angle_sr=area, radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
@@ -252,8 +282,9 @@ class Prior:
     coefficients)``, ``target`` in :data:`PRIOR_TARGETS`: "log-gain", ``z = log g``;
     "logit-share", ``z`` the logit of the blob's share of the scene's true energy, whence
     ``log g`` by :func:`share_to_log_gain`. The first is fitted weighted by energy, the
-    second every blob alike; the shipped :data:`PRIOR` is the first alone, the best of the
-    three held out on the judged captures (docs/accuracy.md "One photo").
+    second every blob alike; the shipped :data:`PRIOR` is two log-gain models, one on every
+    cue and one without ``log_ground_over_sky`` (its coefficient 0), whose mean was the best
+    held out on the judged captures (docs/accuracy.md "One photo").
     ``sigma``: the held-out RMS of the log-gain error (the uncertainty)."""
 
     members: tuple[tuple[str, tuple[float, ...]], ...]
@@ -265,11 +296,14 @@ class Prior:
 #: (fixtures/corpus + ../shared/corpus-train) × the 8 captures of envlight.capture.CAPTURES:
 #: least squares over the blobs holding ≥ :data:`MIN_MEASURED_SHARE` of their photo's
 #: measured energy (those it is applied to), each weighted by its share of the scene's true
-#: energy; ``sigma``: the leave-one-scene-out RMS log error on the blobs holding ≥ 1 % of it.
+#: energy, the two members with and without ``log_ground_over_sky`` (``--target
+#: log-gain-pair``); ``sigma``: the leave-one-scene-out RMS log error of their mean on the
+#: blobs holding ≥ 1 % of it.
 PRIOR = Prior(
-    members=(("log-gain", (-2.687, 1.32, -0.191, 0.3738, 0.136, -0.2717, -0.8054, -1.439)),),
-    sigma=1.36,
-    provenance="benchmarks/clip_prior_fit.py, 28 scenes x 8 captures, leave-one-scene-out sigma",
+    members=(("log-gain", (-2.83, 1.736, 0.1916, 0.1441, 0.2494, -0.4874, -0.8876, -1.765, 0.4686)),
+             ("log-gain", (-2.687, 1.32, -0.191, 0.3739, 0.136, -0.2717, -0.8054, -1.439, 0.0))),
+    sigma=1.31,
+    provenance="benchmarks/clip_prior_fit.py --target log-gain-pair, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
 
 METHODS = ("prior", "none")

@@ -26,7 +26,15 @@ from envlight.frame import (
     row_solid_angles,
 )
 from envlight.jobs import DetectJob, detect_panorama
-from envlight.recover import RecoverParams, clipped_blobs, recover_clipped, small_circle_centre, sun_centre
+from envlight.recover import (
+    LOG_FLOOR,
+    RecoverParams,
+    clipped_blobs,
+    ground_over_sky,
+    recover_clipped,
+    small_circle_centre,
+    sun_centre,
+)
 from envlight.transfer import srgb_to_linear
 
 MEAN, GEOMETRIC = CaptureParams("mean"), CaptureParams("geometric")
@@ -285,3 +293,29 @@ def test_unknown_pixels_of_a_partial_sphere_are_not_read_as_dark_surroundings() 
     seen = clipped_blobs(cut, np.where(valid, clipped, 0.0), valid=valid)[0].cues["log_ring1"]
     assert blind < whole - 0.2  # the zeros pull the surround down ...
     assert abs(seen - whole) < 0.1  # ... unless they are known to be unknown
+
+
+def test_ground_over_sky_reads_the_ground_against_the_sky() -> None:
+    h, w = 64, 128
+    el = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
+    luma = np.where((el < 0.0)[:, None], 0.4, 0.1).astype(np.float32) * np.ones((1, w), np.float32)
+    none = np.zeros((h, w), np.float32)
+    assert ground_over_sky(luma, none) == pytest.approx(math.log(4.0))  # a sunlit ground, four times the sky
+    assert ground_over_sky(luma[::-1], none) == pytest.approx(math.log(0.25))
+    clipped = none.copy()
+    clipped[(el > 10.0)] = 1.0  # the whole sky clipped: nothing to compare with
+    assert ground_over_sky(luma, clipped) == 0.0
+    valid = np.ones((h, w), bool)
+    valid[el < -10.0] = False  # a partial sphere without its ground
+    assert ground_over_sky(luma, none, valid) == 0.0
+    black = np.zeros((h, w), np.float32)
+    assert ground_over_sky(black, none) == 0.0  # both floored at LOG_FLOOR
+    assert ground_over_sky(luma * 0 + np.float32(LOG_FLOOR / 10), none) == 0.0
+
+
+def test_ground_over_sky_is_a_scene_cue_of_every_blob() -> None:
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    blobs = clipped_blobs(photo, clipped)
+    assert blobs and len({b.cues["log_ground_over_sky"] for b in blobs}) == 1
+    assert blobs[0].cues["log_ground_over_sky"] == ground_over_sky(luminance(photo), clipped)
