@@ -163,8 +163,8 @@ HORIZON_BAND_DEG = 10.0
 
 def ground_over_sky(luma: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None) -> float:
     """The scene's ground against its sky: ``log(median Y below −10° / median Y above
-    +10°)`` over the unclipped (and known, ``valid``) pixels of a luminance map ``luma``
-    ``(H, W)`` ≥ 0; 0 when either side has fewer than 16 such pixels.
+    +10°)`` over the unclipped, finite (and known, ``valid``) pixels of a luminance map
+    ``luma`` ``(H, W)`` ≥ 0; 0 when either side has fewer than 16 such pixels.
 
     A clear sun lights the ground far above the sky's level, a hazy sun or an overcast sky
     little (outdoors the ground's share of the irradiance grows with the direct beam, the
@@ -175,7 +175,9 @@ def ground_over_sky(luma: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     """
     h = luma.shape[0]
     elevation = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
-    known = clipped < BLOB_CLIPPED if valid is None else (clipped < BLOB_CLIPPED) & valid
+    known = (clipped < BLOB_CLIPPED) & np.isfinite(luma)
+    if valid is not None:
+        known &= valid
     ground = luma[(elevation < -HORIZON_BAND_DEG)[:, None] & known]
     sky = luma[(elevation > HORIZON_BAND_DEG)[:, None] & known]
     if ground.size < 16 or sky.size < 16:

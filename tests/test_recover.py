@@ -311,6 +311,10 @@ def test_ground_over_sky_reads_the_ground_against_the_sky() -> None:
     black = np.zeros((h, w), np.float32)
     assert ground_over_sky(black, none) == 0.0  # both floored at LOG_FLOOR
     assert ground_over_sky(luma * 0 + np.float32(LOG_FLOOR / 10), none) == 0.0
+    holes = luma.copy()
+    holes[50, 5], holes[3, 3], holes[4, 4] = np.nan, np.inf, -np.inf  # non-finite pixels are left out
+    assert ground_over_sky(holes, none) == pytest.approx(math.log(4.0))
+    assert ground_over_sky(np.full((h, w), np.nan, np.float32), none) == 0.0
 
 
 def test_ground_over_sky_is_a_scene_cue_of_every_blob() -> None:
