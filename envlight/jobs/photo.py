@@ -71,11 +71,11 @@ def prepare_detection() -> Future[None]:
 
 @dataclass(frozen=True)
 class Detection:
-    """One photo's detection, before the adaptive effects: ``image`` is the radiance the
-    document was measured on (the estimated radiance of an LDR photo with clipped lights),
-    ``as_loaded`` whether it is the panorama's own pixels unchanged (no canvas, no yaw, no
-    downsampling, no estimate), ``scoring`` the adaptive step's truth of ``image`` in the
-    making (None: the adaptive step prepares its own)."""
+    """One photo's detection: ``image`` is the radiance the document was measured on (the
+    estimated radiance of an LDR photo with clipped lights), ``as_loaded`` whether it is the
+    panorama's own pixels unchanged (no canvas, no yaw, no downsampling, no estimate: the
+    overlay's display image made early from them can be reused), ``scoring`` the adaptive
+    step's truth of ``image`` in the making (None: the adaptive step prepares its own)."""
 
     image: np.ndarray
     result: DetectResult
@@ -97,7 +97,6 @@ def detect_panorama(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetada
 def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata | None) -> Detection:
     """:func:`detect_photo`, then the adaptive effects and the compass on its document."""
     prepare_detection().result()
-    from envlight.clipping import estimates_clipped
     from envlight.effects import EffectsParams, apply_effects, prepare_scoring
     from envlight.sun import orient_lights
 
@@ -110,14 +109,10 @@ def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMet
     def score(pixels: np.ndarray) -> Future[Scorer]:
         return meanwhile(prepare_scoring, pixels, effects)
 
-    # the adaptive step's truth, started beside detection on the loaded pixels; an LDR
-    # photo's truth is its estimated radiance, started once the clipped lights are estimated
-    early = None if estimates_clipped(job.params, panorama.clip_level) else score(panorama.pixels)
-    detection = detect_photo(panorama, job, metadata, score=score if early is None else None)
-    scoring = detection.scoring if detection.scoring is not None else early if detection.as_loaded else None
-    document = apply_effects(detection.document, detection.image, effects, rig=job.rig,
-                             scoring=None if scoring is None else scoring.result())
-    return dataclasses.replace(detection, document=orient_lights(document), scoring=scoring)
+    detection = detect_photo(panorama, job, metadata, score=score)
+    scoring = None if detection.scoring is None else detection.scoring.result()
+    document = apply_effects(detection.document, detection.image, effects, rig=job.rig, scoring=scoring)
+    return dataclasses.replace(detection, document=orient_lights(document))
 
 
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, PhotoMetadata]:
@@ -141,8 +136,9 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     its full canvas with an unknown-area mask, ``--yaw`` rolls whole columns, an LDR photo's
     clipped lights get their estimated energy (:func:`envlight.detect.recover_for_detect`),
     and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
-    sun's energy and adds world directions when a heading is known. ``score``: if given, starts
-    the adaptive step's truth of the radiance detection measures beside detection."""
+    sun's energy and adds the sun and orientation blocks. ``score``: if given, starts the
+    adaptive step's truth of the radiance detection measures (once the canvas, the yaw and the
+    estimate have made it) beside detection."""
     from envlight.clipping import recover_for_detect
     from envlight.detect import detect
     from envlight.metadata import PhotoMetadata
@@ -173,9 +169,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     sun = apply_sun(result.lights, result.labels, image, metadata, job.sun or SunParams(), valid=valid,
                     clip_level=saturation_level(panorama), cct_method=job.params.cct_method,
                     merged=panorama.made_by == "bracket")
-    width = int(getattr(reference, "source_width", reference.width))
-    height = int(getattr(reference, "source_height", reference.height))
-    document = annotate_document(document, sun, metadata, width=width, height=height, extra=extra)
+    document = annotate_document(document, sun, metadata, width=reference.source_width, height=reference.source_height, extra=extra)
     if result.radiance is not None:  # the adaptive step decides on the estimated radiance
         image = result.radiance
     return Detection(image, dataclasses.replace(result, lights=sun.lights), document, as_loaded and not estimated, scoring)
