@@ -171,3 +171,14 @@ def test_frame_times_from_options() -> None:
     for exposure_times, ev, fragment in (("1,2", "0,1", "not both"), ("1", None, "1 value(s) for 2"), ("1,1e9", None, "within"), (None, "0", "1 value(s)")):
         with pytest.raises(ParameterError, match=re.escape(fragment)):
             frame_times(paths, exposure_times, ev)
+
+
+def test_the_command_lines_choices_are_the_librarys() -> None:
+    """cli/cubemap keeps light copies of the choices (no numpy at start-up): they must agree."""
+    from envlight import io
+    from envlight.cli import cubemap as cli_cubemap
+    from envlight.jobs import cube
+
+    assert cli_cubemap.FORMATS == cube.FORMATS
+    assert set(cli_cubemap.COMPRESSIONS) == set(io.EXR_COMPRESSIONS)
+    assert cli_cubemap.EXR_COMPRESSION == cube.EXR_COMPRESSION

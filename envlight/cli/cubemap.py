@@ -14,7 +14,9 @@ from envlight.limits import MAX_FACE_SIZE
 if TYPE_CHECKING:
     from envlight.jobs import CubemapWork
 
-#: ``--format`` and ``--compression`` choices (as envlight.jobs.cube's, without importing it).
+#: ``--format`` and ``--compression`` choices and default, as envlight.jobs.cube.FORMATS,
+#: envlight.io.EXR_COMPRESSIONS and envlight.jobs.cube.EXR_COMPRESSION (which load numpy;
+#: tests/test_jobs.py checks that the copies agree).
 FORMATS = ("exr", "hdr", "png")
 COMPRESSIONS = ("none", "rle", "zips", "zip", "piz")
 EXR_COMPRESSION = "piz"

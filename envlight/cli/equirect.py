@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from envlight import DEFAULT_MAX_PIXELS
+from envlight.cli.cubemap import FORMATS
 from envlight.cli.options import finish, info, run_many
 from envlight.limits import MAX_EQUIRECT_WIDTH, MAX_MAX_PIXELS
 
@@ -19,7 +20,7 @@ from envlight.limits import MAX_EQUIRECT_WIDTH, MAX_MAX_PIXELS
 @click.option("--width", type=click.IntRange(2, MAX_EQUIRECT_WIDTH), help=f"Panorama width (even, at most {MAX_EQUIRECT_WIDTH}; height = width/2; width²/2 within --max-pixels). [default: 4 x face size, at most {MAX_EQUIRECT_WIDTH}]")
 @click.option("--filter", "filter_", type=click.Choice(["bilinear", "nearest"]), default="bilinear", show_default=True)
 @click.option("--dtype", type=click.Choice(["half", "float"]), default="float", show_default=True, help="EXR sample type.")
-@click.option("--format", "fmt", type=click.Choice(["exr", "hdr", "png"]), help="exr, hdr or png (LDR input only). [default: from -o, else exr]")
+@click.option("--format", "fmt", type=click.Choice(FORMATS), help="exr, hdr or png (LDR input only). [default: from -o, else exr]")
 @click.option("--max-pixels", type=click.IntRange(1, MAX_MAX_PIXELS), default=DEFAULT_MAX_PIXELS, show_default=True, help="Refuse larger images (checked from the header).")
 @click.pass_context
 def command(ctx: click.Context, cubes: tuple[str, ...], output: str | None, layout: str, vcross_style: str | None, width: int | None, filter_: str, dtype: str, fmt: str | None, max_pixels: int) -> None:

@@ -34,7 +34,6 @@ FORMATS = ("exr", "hdr", "png")
 #: write of the compact ones at 3–7 % more bytes than ZIP (docs/performance.md). RLE is
 #: faster still but 40–70 % larger.
 EXR_COMPRESSION = "piz"
-COMPRESSIONS = ("none", "rle", "zips", "zip", "piz")
 #: The file a batch (``--output-dir``) writes per input: OUTDIR/<stem>/cubemap.<format>.
 BATCH_NAME = "cubemap"
 
@@ -214,17 +213,16 @@ class EquirectWork:
     max_pixels: int = InputLimits().max_pixels
 
     def convert(self, path: str, output: str, fmt: str) -> tuple[Path, str, tuple[int, int]]:
-        """Write ``path``'s panorama to ``output`` (its suffix replaced by ``fmt``'s); returns
-        (the file written, the layout read, the panorama's (width, height))."""
+        """Write ``path``'s panorama to ``output`` (its suffix replaced by ``fmt``'s,
+        :func:`output_paths`); returns (the file written, the layout read, the panorama's
+        (width, height))."""
 
         faces, used, kind = read_cube(path, self.layout, self.vcross_style, self.max_pixels)
         size = self.width if self.width is not None else min(4 * faces[0].shape[0], MAX_EQUIRECT_WIDTH)
         if size * (size // 2) > self.max_pixels:
             raise ParameterError(f"{path}: a {size}x{size // 2} panorama has {size * (size // 2)} pixels, over --max-pixels={self.max_pixels} (give a smaller --width)")
         pano = cube_to_equirect(faces, self.width, filter=self.filter)
-        target = Path(output)
-        stem = target.with_suffix("") if target.suffix.lower().lstrip(".") in FORMATS else target
-        written = stem.with_name(f"{stem.name}.{fmt}")
+        written = output_paths(output, fmt, "hcross")[0]  # one image, as a cross layout writes
         attributes = {"envlight:frame": "envlight-v1", "envlight:source_layout": used, "envlight:filter": self.filter}
         write_cube_images([pano], [written], fmt, self.dtype, attributes, kind)
         return written, used, (pano.shape[1], pano.shape[0])
