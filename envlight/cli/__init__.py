@@ -128,8 +128,13 @@ def _report(exc: BaseException, verbose: bool, *, path: object = None) -> int:
     if verbose:
         traceback.print_exception(exc)
     message, code, internal = describe_failure(exc, path)
-    click.echo(f"envlight: {'internal error' if internal else 'error'}: {message}", err=True)
+    click.echo(failure_line(message, internal), err=True)
     return code
+
+
+def failure_line(message: str, internal: bool) -> str:
+    """The stderr line of a failure (:func:`envlight.errors.describe_failure`'s message)."""
+    return f"envlight: {'internal error' if internal else 'error'}: {message}"
 
 
 def report_failure(ctx: click.Context, path: object, exc: BaseException) -> int:

@@ -103,6 +103,7 @@ def drive(ctx: click.Context, tasks: list[Task], work: Work, *, jobs: int, dask:
     """
 
     from envlight import batch
+    from envlight.cli import failure_line
     from envlight.io import JsonLinesWriter
 
     root = ctx.find_root().obj or {}
@@ -118,8 +119,7 @@ def drive(ctx: click.Context, tasks: list[Task], work: Work, *, jobs: int, dask:
         if rec["status"] == "error":
             if verbose and rec.get("traceback"):
                 progress.message(rec["traceback"].rstrip())
-            prefix = "internal error: " if rec.get("internal") else "error: "
-            progress.message(f"envlight: {prefix}{rec['error']}")
+            progress.message(failure_line(rec["error"], bool(rec.get("internal"))))
         elif note and not quiet:
             progress.message(note)
         progress.update(rec)
