@@ -76,7 +76,7 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
     return dict(np.load(path))
 
 
-def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair"):
+def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair"):  # clip_prior_fit.PAIR
     from clip_prior_fit import fit_prior as fit
 
     return fit(blobs, exclude=exclude, target=target)
@@ -223,8 +223,9 @@ def main() -> None:
                         help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
     parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
-    parser.add_argument("--target", choices=("log-gain-pair", "log-gain", "logit-share", "both"), default="log-gain-pair",
-                        help="with --holdout: what the prior models (shipped: log-gain-pair, clip_prior_fit.PAIR)")
+    from clip_prior_fit import PAIR, TARGETS
+
+    parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"with --holdout: what the prior models (shipped: {PAIR})")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="a RecoverParams field for 'new' (trials), e.g. --set sun_disc_radius_deg=20")
     parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")

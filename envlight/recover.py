@@ -29,6 +29,7 @@ from envlight.frame import (
     direction_to_pixel,
     nonzero_flat,
     pixel_to_direction,
+    row_elevations,
     row_solid_angles,
 )
 
@@ -168,13 +169,12 @@ def ground_over_sky(luma: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
 
     A clear sun lights the ground far above the sky's level, a hazy sun or an overcast sky
     little (outdoors the ground's share of the irradiance grows with the direct beam, the
-    contrast between sunlit and shadowed ground reads); among the corpus's top
-    clipped blobs it is the cue that best predicts what the other seven leave unexplained
-    (r = 0.40 with their held-out residual, docs/accuracy.md "One photo"). Range: log of a
-    ratio, floored at :data:`LOG_FLOOR` on each side.
+    contrast between sunlit and shadowed ground reads): it correlates with what the other
+    seven cues leave unexplained on each photo's top blob (``clip_prior_fit.py`` prints the
+    correlation, held out; docs/accuracy.md "One photo"). Range: log of a ratio, floored at
+    :data:`LOG_FLOOR` on each side.
     """
-    h = luma.shape[0]
-    elevation = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
+    elevation = np.degrees(row_elevations(luma.shape[0]))
     known = (clipped < BLOB_CLIPPED) & np.isfinite(luma)
     if valid is not None:
         known &= valid
