@@ -677,3 +677,19 @@ def test_merge_in_strips_gives_the_values_of_one_call(monkeypatch) -> None:
         for a, b in zip(whole[:3], strips[:3], strict=True):
             np.testing.assert_array_equal(a, b)
         assert whole[3] == strips[3]
+
+
+def test_a_float_tiff_is_already_hdr_for_hdr_and_for_run(tmp_path, capsys) -> None:
+    """The pseudo-HDR expands 8-bit codes; a float TIFF (linear values, kind "hdr") has none:
+    `envlight hdr` refuses it and `envlight run` writes no hdr.exr, as for an EXR (the file's
+    suffix does not tell: its contents do)."""
+    pixels = np.full((32, 64, 3), 0.5, np.float32)
+    pixels[8:10, 20:22] = 5.0
+    tiff = tmp_path / "linear.tif"
+    assert cv2.imwrite(str(tiff), pixels)
+    assert io.read_panorama(tiff).kind == "hdr"
+    code, _, err = _run(["hdr", str(tiff), "-o", str(tmp_path / "x.exr")], capsys)
+    assert code == 1 and "already HDR" in err and not (tmp_path / "x.exr").exists()
+    code, _, err = _run(["run", str(tiff), "-o", str(tmp_path / "out")], capsys)
+    assert code == 0, err
+    assert not (tmp_path / "out" / "linear" / "hdr.exr").exists()

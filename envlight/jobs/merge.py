@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from envlight import io
 from envlight.errors import ImageShapeError, InputError, ParameterError
 from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, panorama_codes, pseudo_hdr
@@ -83,6 +85,19 @@ def _exif_times(paths: tuple[str, ...]) -> list[float]:
     return times
 
 
+def ldr_codes(path: str, limits: InputLimits) -> np.ndarray | None:
+    """The 8-bit codes ``(H, W, 3) uint8`` of an LDR image, as the pseudo-HDR takes them (a
+    16-bit image rounded to 8 bits: the thesis works on 8-bit images), or None for an HDR
+    file (EXR, Radiance, a float TIFF), which has no codes to expand."""
+    if Path(path).suffix.lower() in io.HDR_SUFFIXES:
+        return None
+    try:  # the codes straight from the decoder (no float copy of the image)
+        return io.read_ldr_frame(path, **limits.read_options())
+    except ImageShapeError:  # not 8-bit: decoded, then judged by what it holds
+        panorama = io.read_panorama(path, **limits.read_options())
+        return panorama_codes(panorama) if panorama.kind == "ldr" else None
+
+
 def check_sizes(paths: tuple[str, ...]) -> None:
     """All frames share one size (read from the headers), else an error naming the files."""
     sizes = {path: io.read_image_size(path) for path in paths}
@@ -111,16 +126,11 @@ class MergeWork:
         """The merge of ``inputs`` and where its exposure times came from (None: a
         pseudo-HDR's schedule)."""
         if isinstance(self.params, PseudoHDRParams):
-            if Path(inputs[0]).suffix.lower() in io.HDR_SUFFIXES:
+            codes = ldr_codes(inputs[0], self.limits)
+            if codes is None:
                 raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
-            try:  # the codes straight from the decoder (no float copy of the image)
-                codes = io.read_ldr_frame(inputs[0], **self.limits.read_options())
-            except ImageShapeError:  # a 16-bit image is rounded to 8 bits (the thesis works on 8-bit images)
-                codes = panorama_codes(io.read_panorama(inputs[0], **self.limits.read_options()))
             return pseudo_hdr(codes, self.params), None
-        for path in inputs:
-            io.read_image_size(path)  # missing/unreadable files first, with the usual message
-        check_sizes(inputs)
+        check_sizes(inputs)  # missing/unreadable files first, with the usual message
         times, source = frame_times(inputs, self.exposure_times, self.ev)
         frames = [io.read_ldr_frame(path, **self.limits.read_options()) for path in inputs]
         return merge_bracket(frames, times, self.params), source

@@ -102,17 +102,18 @@ def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
     """The thesis's §4.4 stage: an LDR input's pseudo-HDR as ``hdr.exr`` (float), written by
     :func:`envlight.io.write_merge` as ``envlight hdr`` writes it (the same header attributes;
     no mask); an HDR input is already HDR and gets no artefact."""
-    from envlight.hdr import PseudoHDRParams, panorama_codes, pseudo_hdr  # here: not on every detect
+    from envlight.hdr import PseudoHDRParams, pseudo_hdr  # here: not on every detect
+    from envlight.jobs.merge import ldr_codes
 
     params = PseudoHDRParams()
 
     def execute(path: str, folder: Path) -> list[Path]:
-        panorama = io.read_panorama(path, **limits.read_options())
-        if panorama.kind != "ldr":
+        codes = ldr_codes(path, limits)  # the codes as envlight hdr reads them
+        if codes is None:
             (folder / PSEUDO_HDR_NAME).unlink(missing_ok=True)  # a stale one would feed the cube map
             return []
         target = folder / PSEUDO_HDR_NAME
-        io.write_merge(target, pseudo_hdr(panorama_codes(panorama), params), [path], stage="pseudo-hdr (thesis 4.4)")
+        io.write_merge(target, pseudo_hdr(codes, params), [path], stage="pseudo-hdr (thesis 4.4)")
         return [target]
 
     return Stage("pseudo_hdr", params_to_dict(params), execute)
