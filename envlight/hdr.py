@@ -301,7 +301,7 @@ EV_RANGE = (math.log2(MIN_EXPOSURE_TIME), math.log2(MAX_EXPOSURE_TIME))
 
 def exposure_times(times: Sequence[float], count: int) -> np.ndarray:
     """Validate ``count`` exposure times in seconds: finite and within
-    [``MIN_EXPOSURE_TIME``, ``MAX_EXPOSURE_TIME``] = [1e-7, 1e4] (float64 array)."""
+    [``limits.MIN_EXPOSURE_TIME``, ``limits.MAX_EXPOSURE_TIME``] (float64 array)."""
     values = [float(t) for t in times]
     if len(values) != count:
         raise ParameterError(f"exposure times: {len(values)} value(s) for {count} frame(s); give one per frame, in order")
@@ -525,7 +525,8 @@ def merge_bracket(frames: Sequence[np.ndarray], times: Sequence[float], params: 
     """Merge an exposure bracket into relative radiance (Debevec & Malik 1997).
 
     ``frames``: K ≥ 1 arrays ``(H, W, 3) uint8`` (camera codes, RGB) of one scene, all the
-    same size; ``times``: K exposure times in seconds (finite, > 0; duplicates allowed).
+    same size; ``times``: K exposure times in seconds, within [``MIN_EXPOSURE_TIME``,
+    ``MAX_EXPOSURE_TIME``] (:func:`exposure_times`; duplicates allowed).
     Returns an :class:`HDRResult` whose radiance is finite and ≥ 0 in :data:`UNITS`.
     """
     checked = _check_frames(frames)

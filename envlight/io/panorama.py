@@ -31,7 +31,7 @@ class Panorama:
     nonfinite_pixels: int
     negative_pixels: int
     #: JPEG DCT-domain decode reduction (1, 2, 4, 8; see :func:`envlight.io.read_panorama`) and the
-    #: file's own (width, height) when ``reduce > 1``.
+    #: file's own (width, height) when ``reduce > 1`` or the loader downsampled (``analysis_width``).
     reduce: int = 1
     source_size: tuple[int, int] | None = None
     #: For an LDR image area-downsampled by the loader (``analysis_width``): the fraction of

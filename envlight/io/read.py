@@ -57,10 +57,10 @@ def read_panorama(
     keeps the file's size.
 
     ``analysis_width``: area-downsample to at most this many columns while decoding (linear
-    light is averaged, so each region's irradiance is kept); 8-bit images are linearised
-    and reduced in strips of rows, so the full-size float image never exists (a quarter
-    of the memory and time of decode-then-resize at 8K), and ``Panorama.clipped`` holds
-    the clipped fraction of each output pixel.
+    light is averaged, so each region's irradiance is kept); 8- and 16-bit images are
+    linearised and reduced in strips of rows, EXR and Radiance files read in strips of
+    scanlines, so the full-size float image never exists (docs/performance.md), and
+    ``Panorama.clipped`` holds the clipped fraction of each output pixel.
     """
     path = Path(path)
     if reduce not in REDUCE_FACTORS:
@@ -143,6 +143,14 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
             channels = dict(exr.header()["channels"])
     except Exception as exc:
         raise _exr_error(path, exc, complaints) from None
+    try:
+        return _read_exr_open(path, exr, header, channels, width)
+    finally:
+        exr.close()
+
+
+def _read_exr_open(path: Path, exr: Any, header: dict[str, Any], channels: dict[str, Any], width: int | None) -> Panorama:
+    """:func:`_read_exr` on the open ``exr`` (its caller closes it, also on an error)."""
     names = _exr_colour_channels(path, channels)
     if any((channels[n].xSampling, channels[n].ySampling) != (1, 1) for n in names):
         raise ImageShapeError(f"{path}: EXR colour channels are subsampled; subsampled channels are not supported")
@@ -164,7 +172,6 @@ def _read_exr(path: Path, width: int | None = None) -> Panorama:
             block[:, :, i] = np.frombuffer(data[name], dtype=kind).reshape(block.shape[0], w)
 
     panorama, clipped = _hdr_in_strips(fill, str(path), h, w, width, values)
-    exr.close()
     return with_merge_saturation(panorama, header, half=half, at=clipped)
 
 

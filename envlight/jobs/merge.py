@@ -18,6 +18,7 @@ import numpy as np
 from envlight import io
 from envlight.errors import ImageShapeError, InputError, ParameterError
 from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, panorama_codes, pseudo_hdr
+from envlight.hdr import exposure_times as checked_exposure_times
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME, InputLimits
 
 PHYSICAL = f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds"
@@ -61,13 +62,11 @@ def frame_times(paths: tuple[str, ...], exposure_times: str | None, ev: str | No
             raise ParameterError(f"--ev: {exc}") from None
     if exposure_times is None:
         return _exif_times(paths), "EXIF ExposureTime"
-    times = parse_number_list(exposure_times, "--exposure-times", fractions=True)
-    if len(times) != len(paths):
-        raise ParameterError(f"--exposure-times: {len(times)} value(s) for {len(paths)} frame(s); give one time per frame, in the order of the files")
-    for item, value in zip(exposure_times.split(","), times):
-        if not MIN_EXPOSURE_TIME <= value <= MAX_EXPOSURE_TIME:
-            raise ParameterError(f"--exposure-times: {item.strip()!r} = {value:g} s; exposure times must be within {PHYSICAL}")
-    return times, "--exposure-times"
+    values = parse_number_list(exposure_times, "--exposure-times", fractions=True)
+    try:  # the count and the physical range, as merge_bracket checks them
+        return [float(t) for t in checked_exposure_times(values, len(paths))], "--exposure-times"
+    except ParameterError as exc:
+        raise ParameterError(f"--exposure-times: {exc}") from None
 
 
 def _exif_times(paths: tuple[str, ...]) -> list[float]:
