@@ -37,7 +37,6 @@ the corpus in ``fixtures/corpus`` (docs/effects.md).
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -629,8 +628,3 @@ def apply_effects(
     out["ambient"] = ambient
     out["effects"] = effects.block
     return out
-
-
-def replace_params(params: EffectsParams, **changes: Any) -> EffectsParams:
-    """A copy of ``params`` with some thresholds changed (validated)."""
-    return dataclasses.replace(params, **changes)

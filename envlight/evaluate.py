@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 
 from envlight.ambient import sh_basis, sh_irradiance
-from envlight.detect import DetectParams, detect
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_range
 from envlight.frame import FRAME, LUMA_REC709, angular_distance_deg, area_downsample, direction_grid, row_solid_angles
 from envlight.limits import MAX_LIGHTS, RIG_VALUE_CEILING
@@ -321,6 +320,8 @@ def dominant_source(truth: np.ndarray, params: EvalParams = EvalParams(), *, coa
     ``coarse``, the ``truth_width`` map). Otherwise ``direction`` is None and ``reason``
     says why.
     """
+    from envlight.detect import DetectParams, detect  # here: envlight export loads this module, not detection
+
     image = downsample_truth(truth, params.key_width)
     lights = detect(image, DetectParams(max_lights=1)).lights
     if not lights:

@@ -262,7 +262,9 @@ def _check_rig(rig: Any) -> dict[str, Any]:
     if rig.get("frame", FRAME) != FRAME:
         raise InputError(f"rig frame {rig.get('frame')!r} is not {FRAME!r}")
 
-    ambient = rig["ambient"] if isinstance(rig["ambient"], dict) else {}
+    if not isinstance(rig["ambient"], dict):
+        raise InputError(f"rig ambient must be an object with 'sh'; got {type(rig['ambient']).__name__}")
+    ambient = rig["ambient"]
     # every number the exporters read: typed, finite and within ±1e30 (the field named);
     # an ambient without SH exports as zero SH
     rig_arrays({**rig, "ambient": {**ambient, "sh": ambient.get("sh") or [[0.0] * 3] * 9}})

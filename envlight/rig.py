@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
-from envlight.detect import DetectResult, Light
-from envlight.io import Panorama
+if TYPE_CHECKING:  # types only: envlight export reads rigs without loading detection or the readers
+    from envlight.detect import DetectResult, Light
+    from envlight.io import Panorama
 
 SCHEMA_VERSION = 1
 SIGNIFICANT_DIGITS = 7

@@ -360,6 +360,8 @@ def test_every_target_handles_empty_and_rejects_bad_rigs(target):
         export.export_rig(_rig(sh=[[math.nan, 0, 0]] * 9), target)
     with pytest.raises(InputError):
         export.export_rig(_rig(lights=[{"direction": [0, 0, 0], "irradiance": [1, 1, 1]}]), target)
+    with pytest.raises(InputError, match="ambient"):  # was an AttributeError (exit 4) past a faked ambient
+        export.export_rig({"lights": [], "ambient": []}, target)
     with pytest.raises(ParameterError):
         export.ExportParams(scale=0.0)
 
