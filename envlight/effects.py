@@ -411,13 +411,14 @@ def _suppress_reflections(scene: _Scene, lights: list[_Light], sh: np.ndarray) -
         before = scene.error(lights, sh)
         lights = [light for light in lights if light is not low]
         sh = fold_into_sh(sh, low.direction, low.irradiance)
+        ratio = low.luminance / high.luminance if high.luminance > 0 else 0.0
         steps.append(("reflection", {
             "from": list(low.sources), "source": list(high.sources),
             "azimuth_difference_deg": round_sig(d_az, DIGITS), "mirror_elevation_error_deg": round_sig(mirror, DIGITS),
-            "irradiance_ratio": round_sig(low.luminance / high.luminance if high.luminance > 0 else 0.0, DIGITS),
+            "irradiance_ratio": round_sig(ratio, DIGITS),
             "error_increase": round_sig(scene.error(lights, sh) - before, DIGITS),
             "reason": reasons.reflection(list(high.sources), (_elevation_deg(low), _elevation_deg(high)), mirror, d_az,
-                                         low.luminance / max(high.luminance, 1e-300), scene.params),
+                                         ratio, scene.params),
         }))
     return lights, sh, steps
 

@@ -124,7 +124,11 @@ class SunParams:
         a heading; its elevation only, without), "detected" — keep the region's centroid.
     linke_turbidity: TL of the Ineichen–Perez clear sky (2 very clear, 3 typical, 5+ hazy).
     min_clipped_fraction: the sky-model energy replaces the measured one only when at least
-        this share of the sun region is clipped (LDR), and only if it is larger. In a merged
+        this share of the sun region is clipped (LDR), and only if it is larger. A light
+        whose energy the clipped-light estimate already gave (``irradiance_source:
+        "estimated"``, envlight.recover) always takes the combination of the two,
+        ``sqrt(E_estimate · E_sky)`` (:func:`cross_check`), its range's lower bound as
+        ``E_clip``, whatever its clipped share and even below the estimate. In a merged
         bracket (``apply_sun(merged=True)``) any pixel clipped in every frame counts: the
         region is grown far beyond the clipped core there (HDR growth), so its clipped share
         is small (1–17 % for the corpus suns at −8 EV) while the core, 21–53 % of the
@@ -246,6 +250,9 @@ def apply_sun(
        factor error over the interval is smallest, ``sqrt(E_clear/E_clip)``) or ``E_clear``
        (``"clear-sky"``), in the sun region's chromaticity, used only if above ``E_clip``
        (``irradiance_source: "sky-model"``; :func:`sky_model_irradiance`, :func:`_sun_energy`).
+       A sun the clipped-light estimate already gave energy to (``irradiance_source:
+       "estimated"``) takes ``sqrt(E_estimate · E_sky)`` instead, cross-checked
+       (:func:`cross_check`).
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
     ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``

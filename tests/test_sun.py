@@ -356,9 +356,10 @@ def _errors_with_and_without_metadata(path: Path, hdr: np.ndarray) -> tuple[dict
 @pytest.mark.corpus
 def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[str, np.ndarray]) -> None:
     """The corpus sunrise as a tagged, auto-exposed, clipped sRGB JPEG: the sun is labelled
-    within 2° of the HDR sun; its energy comes from both estimates, cross-checked (the
-    image's cues alone cut the error from 0.40 to 0.13, the combination with the clear-sky
-    value gives 0.13: docs/sun.md "Clipped-sun energy")."""
+    within 2° of the HDR sun; its energy comes from both estimates, cross-checked, and the
+    combination is no worse than the image's estimate alone. With the shipped prior, fitted
+    on scenes that include this one (in-sample; held-out figures: docs/accuracy.md "Sun and
+    metadata")."""
     hdr = corpus["sunrise"]
     true_sun, when, position, heading = _tagged_corpus_sun(hdr)
     from sun_accuracy import phone_photo, write_tagged_jpeg  # on the path from _tagged_corpus_sun
@@ -368,7 +369,8 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    assert without < 0.2 and with_metadata < 0.2  # measured 0.132 and 0.129 (clipped measure alone: 0.40)
+    assert without < 0.2 and with_metadata < 0.2  # measured 0.147 and 0.139, in-sample (clipped measure alone: 0.40)
+    assert with_metadata <= without
     check = tagged["sun"]["cross_check"]
     low, high = check["prior_range"]
     assert low <= check["prior_irradiance"] <= high and check["sky_model_irradiance"] > 0
