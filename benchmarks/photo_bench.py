@@ -22,12 +22,14 @@ Methods:
 * ``oracle``  — the default pipeline on the photo with its clipped pixels replaced by the
   truth's exposed radiance (run as HDR input): what a perfect energy estimate would give.
 
-Whatever ``new`` uses that was fitted from data was fitted on these 28 scenes: its figures
-here are held out only when the constants were fitted leave-one-scene-out
-(``benchmarks/clip_prior_fit.py`` prints those); this table scores the shipped constants.
+Without ``--holdout`` the figures are in-sample: the shipped prior was fitted on these 28
+scenes. With ``--holdout BLOBS`` each scene is detected with the prior refitted on the
+other 27 scenes' blobs; the rest of the design (which cues, the pair of models, the sun
+test's thresholds, the disc share) was chosen on these scenes and stays in-sample.
 
 Prints, per capture, the median (and mean) over scenes of each method's error, the number of
-sun scenes whose strongest light is within 3° of the sun with hard shadows, and with
+sun scenes (:data:`SUN_SCENES` whose HDR has a dominant compact source, so a key light can
+be scored: 6 of the 8) whose strongest light is within 3° of it with hard shadows, and with
 ``--per-scene`` every row.
 """
 
@@ -142,7 +144,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
                 rows.append({
                     "scene": name, "capture": capture, "method": method, "error": score.irradiance_rmse_si,
                     "shadow_mae": score.shadow_mae, "key_deg": score.key_light_angle_deg, "lights": len(document["lights"]),
-                    "shadows": shadows, "sun": name in SUN_SCENES, "clipped_share": clipped_share, "seconds": seconds,
+                    "shadows": shadows, "sun": name in SUN_SCENES and reference.key_direction is not None, "clipped_share": clipped_share, "seconds": seconds,
                 })
     return rows
 

@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from photo_bench import SUN_SCENES, fit_prior, load_blobs, scene_paths  # noqa: E402
+from photo_bench import SUN_SCENES, held_out_recover, load_blobs, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, photograph  # noqa: E402
@@ -53,6 +53,7 @@ from envlight.frame import (  # noqa: E402
     direction_to_azimuth_elevation,
     direction_to_pixel,
     pixel_to_direction,
+    row_elevations,
     row_solid_angles,
 )
 from envlight.recover import BLOB_CLIPPED, CONTOUR_LUMINANCE, Blob, RecoverParams, recover_clipped, sun_centre  # noqa: E402
@@ -96,7 +97,7 @@ def widest_row_centre(blob: Blob, shape: tuple[int, int]) -> np.ndarray:
     centre = np.asarray(sun_centre(blob))
     u, _ = direction_to_pixel(centre, w, h)
     near = np.abs((blob.cols - int(u) % w + w // 2) % w - w // 2) <= 1
-    elevation_rows = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
+    elevation_rows = np.degrees(row_elevations(h))
     if not near.any() or elevation_rows[int(blob.rows[near].max())] > HORIZON_CUT_DEG:
         return centre
     widest = float(elevation_rows[int(np.argmax(np.bincount(blob.rows, minlength=h) * np.cos(np.radians(elevation_rows))))])
@@ -146,7 +147,7 @@ def corpus_cases(args: argparse.Namespace, blobs: dict[str, np.ndarray] | None):
         key, _, _ = dominant_source(truth, EvalParams())
         if key is None:
             continue
-        params = RecoverParams() if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=name))
+        params = held_out_recover(blobs, name) or RecoverParams()
         for capture in args.captures.split(","):
             file = tmp / f"{name}-{capture}.png"
             io.write_image(file, photograph(truth, CAPTURES[capture]))

@@ -3,10 +3,10 @@
 An LDR photo records every pixel above its clip level at the clip level, so a clipped sun,
 window or lamp holds only a lower bound of its energy. This stage finds the clipped blobs
 (connected areas at the clip level), measures what survives around each one — its size,
-the luminance just outside it and how fast that falls off, its elevation, the scene's level —
-and predicts each blob's gain ``g = E_true / E_clipped`` from those cues with a model fitted
-on real scenes held out (``benchmarks/clip_prior_fit.py``; constants and provenance in
-:data:`PRIOR`). The estimated radiance map then goes through detection as usual.
+the luminance just outside it and how fast that falls off, its elevation, the scene's level
+and its ground against its sky — and predicts each blob's gain ``g = E_true / E_clipped``
+from those cues with a model fitted on the 28 real scenes (its error measured leave one
+scene out, ``benchmarks/clip_prior_fit.py``; constants and provenance in :data:`PRIOR`). The estimated radiance map then goes through detection as usual.
 
 Pure functions on the analysis image ``(H, W, 3) float32`` (linear light, clip level 1 for an
 8-bit photo) and its per-pixel clipped fraction ``(H, W)`` in [0, 1].
@@ -149,9 +149,10 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     scene = {"log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
              "log_ground_over_sky": ground_over_sky(luma, clipped, valid)}
     blobs = []
+    ring_clipped = clipped if valid is None else np.where(valid, clipped, 1.0)  # unknown pixels are no ring
     for index in order:
         rows, cols = np.divmod(pixels[by_blob[bounds[index]:bounds[index + 1]]], w)
-        blobs.append(_blob(image, luma, clipped if valid is None else np.where(valid, clipped, 1.0), labels, index + 1, rows, cols,
+        blobs.append(_blob(image, luma, ring_clipped, labels, index + 1, rows, cols,
                            float(area[index]), flux[index],
                            scene | {"log_energy_share": math.log(max(float(energy[index]) / max(total, 1e-300), 1e-12))}))
     return blobs

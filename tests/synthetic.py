@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envlight.frame import azimuth_elevation_to_direction, pixel_to_direction, row_solid_angles
+from envlight.frame import LUMA_REC709, azimuth_elevation_to_direction, pixel_to_direction, row_solid_angles
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ def blackbody_rgb(kelvin: float) -> np.ndarray:
         xyz = colour.sd_to_XYZ(colour.sd_blackbody(kelvin))
         rgb = colour.XYZ_to_RGB(xyz, "sRGB", apply_cctf_encoding=False)
     rgb = np.asarray(rgb, dtype=np.float64)
-    return rgb / float(rgb @ np.array([0.2126, 0.7152, 0.0722]))
+    return rgb / float(rgb @ LUMA_REC709)
 
 
 def textured_background(height: int, width: int, *, level: float = 0.2, seed: int = 0) -> np.ndarray:
@@ -111,7 +111,7 @@ def sunny_scene(
     sky_rgb = sky[:, :, None] * np.array([0.75, 0.9, 1.2]) if not overcast else sky[:, :, None] * np.array([1.0, 1.0, 1.0])
     omega = row_solid_angles(height, width)[:, None]
     up = el > 0.0
-    sky_y = sky_rgb @ np.array([0.2126, 0.7152, 0.0722])
+    sky_y = sky_rgb @ LUMA_REC709
     diffuse = float(np.sum(sky_y * omega * np.sin(el) * up))
     image = np.where(up[:, :, None], sky_rgb, 0.0)
     disc = (theta <= max(0.27, 0.75 * 360.0 / width)) & up  # the disc covers at least a pixel or so
@@ -123,7 +123,7 @@ def sunny_scene(
         az = np.degrees(np.arctan2(dirs[..., 0], -dirs[..., 2]))
         block = (np.abs((az - centre + 180.0) % 360.0 - 180.0) <= half) & (np.degrees(el) <= top) & up
         image = np.where(block[:, :, None], np.array([0.05, 0.05, 0.06]) * diffuse / np.pi, image)
-    sun_e = 0.0 if overcast else float(np.sum((image @ np.array([0.2126, 0.7152, 0.0722])) * omega * disc))
+    sun_e = 0.0 if overcast else float(np.sum((image @ LUMA_REC709) * omega * disc))
     direct = sun_e * max(float(np.sin(np.radians(sun_elevation_deg))), 0.0)
     albedo = ground_albedo[0] + (ground_albedo[1] - ground_albedo[0]) * rng.random((height, width))
     ground = albedo * (direct + diffuse) / np.pi

@@ -29,7 +29,7 @@ def test_geometric_metering_brings_the_log_mean_to_the_key() -> None:
     image = textured_background(32, 64, level=3.0)
     k = exposure_scale(image, CaptureParams("geometric"))
     log_mean = np.exp(np.mean(np.log(luminance(image * np.float32(k)).astype(np.float64))))
-    assert log_mean == pytest.approx(0.18, rel=1e-4)  # ε = 1e-6 of the maximum moves it by less
+    assert log_mean == pytest.approx(0.18, rel=1e-4)  # ε = 1e-6 of the mean luminance moves it by less
     # one bright pixel moves the arithmetic mean a lot, the geometric mean barely
     bright = image.copy()
     bright[0, 0] = 1e5

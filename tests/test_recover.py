@@ -81,6 +81,7 @@ def test_a_clipped_sun_is_found_with_its_energy_in_range(label: str, scene_args:
     low, high = sun.irradiance_range
     assert low <= true <= high
     assert sun.gain * low == pytest.approx(true, rel=1.0)  # measured within 0.65-1.65× on these scenes
+    assert 0.5 <= sun.gain * low / true <= 2.0  # approx(rel=1.0) alone cannot fail below the truth
 
 
 def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
@@ -138,8 +139,8 @@ def test_a_clipped_lamp_in_a_dark_room_gets_more_than_its_clipped_energy() -> No
 
 
 def test_energy_goes_where_the_estimate_says() -> None:
-    """Each blob's Σ L Ω becomes g × its clipped measure (fully clipped pixels); a sun's excess
-    goes to its core, the rest of its blob keeping its share."""
+    """Each blob's Σ L Ω becomes g × its clipped measure (fully clipped pixels), in all: the
+    added energy is Σ (g − 1) E_clip over the estimates, wherever in the blob it goes."""
     scene, _ = sunny_scene()
     photo, clipped = photo_of(scene, MEAN)
     result = recover_clipped(photo, clipped)
