@@ -60,8 +60,6 @@ RESPONSES = ("srgb", "calibrate")
 UNITS = "relative radiance: linear sRGB-primaries value per second of exposure (radiance relative to exposure time 1 s)"
 #: Code whose calibrated response is anchored to the sRGB curve's.
 ANCHOR_CODE = 128
-#: Rows merged at a time (bounds the float32 scratch memory to ~ 6 x rows x W x 3 x 4 bytes).
-CHUNK_ROWS = 256
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
@@ -356,11 +354,11 @@ def _brightest(codes: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(codes[:, :, 0], codes[:, :, 1]), codes[:, :, 2])
 
 
-def _shortest_saturated(frames: list[np.ndarray], times: np.ndarray, saturation: int, rows: slice) -> tuple[np.ndarray, np.ndarray]:
+def _shortest_saturated(frames: list[np.ndarray], times: np.ndarray, saturation: int) -> tuple[np.ndarray, np.ndarray]:
     """Codes of the shortest exposure (channel-wise max over frames sharing that time) and
     the pixels saturated there (brightest channel ≥ saturation): clipped in every frame."""
     t_min = float(times.min())
-    shortest = [f[rows] for f, t in zip(frames, times) if t == t_min]
+    shortest = [f for f, t in zip(frames, times) if t == t_min]
     codes = shortest[0] if len(shortest) == 1 else np.maximum.reduce(shortest)
     return codes, _brightest(codes) >= saturation
 
@@ -383,7 +381,7 @@ def _merge_numpy(frames: list[np.ndarray], times: np.ndarray, response: np.ndarr
     a JPEG, chroma subsampling and YCbCr gamut clipping leave a channel of a clipped pixel
     at any code, so once one channel saturates none is trusted. A pixel saturated in a
     frame is excluded from every strictly longer exposure too. Look-up tables
-    (``cv2.LUT``), rows in chunks. Channels of zero total weight: a pixel saturated in the
+    (``cv2.LUT``), on the strip of rows :func:`_merge_in_strips` hands over. Channels of zero total weight: a pixel saturated in the
     shortest exposure gets :func:`_clipped_fill` (flagged ``clipped``); any other gets
     ``R(Z) / Δt`` of the longest exposure where the pixel was not saturated (flagged
     ``underexposed``; 0 for a black sRGB code).
@@ -407,52 +405,44 @@ def _merge_numpy(frames: list[np.ndarray], times: np.ndarray, response: np.ndarr
         else:
             groups.append([j])
     t_min = float(times.min())
-    radiance = np.empty((h, w, 3), dtype=np.float32)
-    clipped = np.zeros((h, w), dtype=bool)
-    underexposed = np.zeros((h, w), dtype=bool)
-    for start in range(0, h, CHUNK_ROWS):
-        rows = slice(start, min(start + CHUNK_ROWS, h))
-        n = rows.stop - rows.start
-        numerator = np.zeros((n, w, 3), dtype=np.float32)
-        denominator = np.zeros((n, w, 3), dtype=np.float32)
-        excluded = np.zeros((n, w), dtype=bool)  # saturated in a strictly shorter exposure
-        longest_readable = np.full((n, w), -1, dtype=np.int16)  # frame of the longest unsaturated reading
-        for group in groups:
-            saturated_here = np.zeros((n, w), dtype=bool)
-            for j in group:
-                codes = frames[j][rows]
-                brightest = _brightest(codes)
-                cap = cv2.LUT(brightest, falling)
-                cap[excluded] = 0.0
-                weight = cv2.LUT(codes, rising)
-                np.minimum(weight, cv2.merge([cap, cap, cap]), out=weight)
-                denominator += weight
-                term = cv2.LUT(codes, log_luts[j])
-                term *= weight
-                numerator += term
-                saturated = brightest >= sat
-                longest_readable[~(saturated | excluded)] = j
-                saturated_here |= saturated
-            excluded |= saturated_here
-        empty = denominator <= 0.0
-        np.maximum(denominator, np.float32(1e-30), out=denominator)
-        np.divide(numerator, denominator, out=numerator)
-        np.minimum(numerator, np.float32(88.0), out=numerator)  # exp(88) < float32 max
-        chunk = np.exp(numerator, out=numerator)
-        short_codes, short_saturated = _shortest_saturated(frames, times, sat, rows)
-        empty_pixels = empty.any(axis=2)
-        if empty_pixels.any():
-            fill = np.zeros((n, w, 3), dtype=np.float32)
-            for j in range(len(frames)):
-                pick = empty_pixels & (longest_readable == j)
-                if pick.any():
-                    fill[pick] = cv2.LUT(frames[j][rows], _response_lut(response, float(times[j])))[pick]
-            np.copyto(fill, _clipped_fill(short_codes, response, t_min, sat), where=short_saturated[:, :, None])
-            np.copyto(chunk, fill, where=empty)
-        radiance[rows] = chunk
-        clipped[rows] = short_saturated
-        underexposed[rows] = empty_pixels & ~short_saturated
-    return radiance, clipped, underexposed, 0
+    n = h
+    numerator = np.zeros((n, w, 3), dtype=np.float32)
+    denominator = np.zeros((n, w, 3), dtype=np.float32)
+    excluded = np.zeros((n, w), dtype=bool)  # saturated in a strictly shorter exposure
+    longest_readable = np.full((n, w), -1, dtype=np.int16)  # frame of the longest unsaturated reading
+    for group in groups:
+        saturated_here = np.zeros((n, w), dtype=bool)
+        for j in group:
+            codes = frames[j]
+            brightest = _brightest(codes)
+            cap = cv2.LUT(brightest, falling)
+            cap[excluded] = 0.0
+            weight = cv2.LUT(codes, rising)
+            np.minimum(weight, cv2.merge([cap, cap, cap]), out=weight)
+            denominator += weight
+            term = cv2.LUT(codes, log_luts[j])
+            term *= weight
+            numerator += term
+            saturated = brightest >= sat
+            longest_readable[~(saturated | excluded)] = j
+            saturated_here |= saturated
+        excluded |= saturated_here
+    empty = denominator <= 0.0
+    np.maximum(denominator, np.float32(1e-30), out=denominator)
+    np.divide(numerator, denominator, out=numerator)
+    np.minimum(numerator, np.float32(88.0), out=numerator)  # exp(88) < float32 max
+    chunk = np.exp(numerator, out=numerator)
+    short_codes, short_saturated = _shortest_saturated(frames, times, sat)
+    empty_pixels = empty.any(axis=2)
+    if empty_pixels.any():
+        fill = np.zeros((n, w, 3), dtype=np.float32)
+        for j in range(len(frames)):
+            pick = empty_pixels & (longest_readable == j)
+            if pick.any():
+                fill[pick] = cv2.LUT(frames[j], _response_lut(response, float(times[j])))[pick]
+        np.copyto(fill, _clipped_fill(short_codes, response, t_min, sat), where=short_saturated[:, :, None])
+        np.copyto(chunk, fill, where=empty)
+    return chunk, short_saturated, empty_pixels & ~short_saturated, 0
 
 
 def _merge_opencv(frames: list[np.ndarray], times: np.ndarray, response: np.ndarray, params: MergeParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -471,24 +461,15 @@ def _merge_opencv(frames: list[np.ndarray], times: np.ndarray, response: np.ndar
     safe = np.maximum(response, floor[None, :]).astype(np.float32).reshape(CODES, 1, 3)
     merged = cv2.createMergeDebevec().process(list(frames), times.astype(np.float32), safe)
     merged = np.asarray(merged, dtype=np.float32).reshape(frames[0].shape)
-    h = merged.shape[0]
     t_min = float(times.min())
-    clipped = np.zeros(merged.shape[:2], dtype=bool)
-    underexposed = np.zeros(merged.shape[:2], dtype=bool)
-    replaced = 0
-    for start in range(0, h, CHUNK_ROWS):
-        rows = slice(start, min(start + CHUNK_ROWS, h))
-        chunk = merged[rows]
-        bad = ~np.isfinite(chunk) | (chunk < 0)
-        replaced += int(np.count_nonzero(bad))
-        short_codes, short_saturated = _shortest_saturated(frames, times, params.saturation, rows)
-        black = np.logical_and.reduce([f[rows] == 0 for f in frames])
-        chunk[bad] = 0.0
-        chunk[black] = 0.0
-        merged[rows] = np.where(short_saturated[:, :, None], _clipped_fill(short_codes, response, t_min, params.saturation), chunk)
-        clipped[rows] = short_saturated
-        underexposed[rows] = black.any(axis=2) & ~short_saturated
-    return merged, clipped, underexposed, replaced
+    bad = ~np.isfinite(merged) | (merged < 0)
+    replaced = int(np.count_nonzero(bad))
+    short_codes, short_saturated = _shortest_saturated(frames, times, params.saturation)
+    black = np.logical_and.reduce([f == 0 for f in frames])
+    merged[bad] = 0.0
+    merged[black] = 0.0
+    merged = np.where(short_saturated[:, :, None], _clipped_fill(short_codes, response, t_min, params.saturation), merged)
+    return merged, short_saturated, black.any(axis=2) & ~short_saturated, replaced
 
 
 #: Merge methods (``method=``): frames, times, response, params →
