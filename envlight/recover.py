@@ -81,6 +81,8 @@ class Blob:
     contour_direction: tuple[float, float, float] | None = None
     #: whether any unclipped pixel lies in its first ring (else its ring cues are floors).
     surrounded: bool = True
+    #: the photo's measured luminance energy ``Σ Y Ω`` (over its known pixels).
+    scene_energy: float = 0.0
 
     def feature_vector(self) -> np.ndarray:
         return np.array([self.cues[name] for name in FEATURES], dtype=np.float64)
@@ -146,7 +148,7 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
         return []
     by_blob = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
-    scene = {"log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
+    scene = {"total": total, "log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
              "log_ground_over_sky": ground_over_sky(luma, clipped, valid)}
     blobs = []
     ring_clipped = clipped if valid is None else np.where(valid, clipped, 1.0)  # unknown pixels are no ring
@@ -259,7 +261,7 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
                 solid_angle_sr=area, radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
                 irradiance=tuple(float(c) for c in flux), cues=cues,  # type: ignore[arg-type]
                 contour_direction=None if contour is None else tuple(float(c) for c in contour),  # type: ignore[arg-type]
-                surrounded=math.isfinite(ring1))
+                surrounded=math.isfinite(ring1), scene_energy=scene["total"])
 
 
 def _contour_centre(edge: np.ndarray, top: int, window_cols: np.ndarray, shape: tuple[int, int], core: np.ndarray,
@@ -456,8 +458,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     measured_rgb = [np.sum(image[r, c].astype(np.float64) * omega_rows[r][:, None], axis=0) for r, c in members]
     measured = [float(m @ LUMA_REC709) for m in measured_rgb]
     gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
-    scene_total = float(np.dot(blobs[0].irradiance, LUMA_REC709)) / math.exp(blobs[0].cues["log_energy_share"])  # the photo's Σ Y Ω
-    total = scene_total + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
+    total = blobs[0].scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
     energy = [g * m for g, m in zip(gains, measured, strict=True)]
     sun_index = None
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
