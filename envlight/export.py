@@ -42,7 +42,7 @@ from envlight.errors import InputError, ParameterError, check_choice, check_rang
 from envlight.evaluate import fibonacci_normals, rig_arrays
 from envlight.frame import FRAME, LUMA_REC709
 from envlight.io import dumps_json
-from envlight.rig import round_sig
+from envlight.rig import round_sig, round_vec
 
 # --------------------------------------------------------------------------- frames
 
@@ -290,10 +290,6 @@ def _direction(light: dict[str, Any]) -> np.ndarray:
     return d / norm
 
 
-def _vec(values: ArrayLike) -> list[float]:
-    return [round_sig(v) for v in np.asarray(values, dtype=np.float64).ravel()]
-
-
 def _key_light(lights: list[dict[str, Any]]) -> dict[str, Any] | None:
     if not lights:
         return None
@@ -347,7 +343,7 @@ def export_gltf(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
         nodes.append(
             {
                 "name": f"light{index}",
-                "rotation": _vec(quaternion_z_to(d)),
+                "rotation": round_vec(quaternion_z_to(d)),
                 "extensions": {"KHR_lights_punctual": {"light": index}},
             }
         )
@@ -357,7 +353,7 @@ def export_gltf(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
             "envlight": {
                 "frame": f"{FRAME} (= glTF scene axes)",
                 "sh_basis": "three.js SphericalHarmonics3 order and constants; radiance coefficients",
-                "sh": [_vec(row * params.scale) for row in _sh(rig)],
+                "sh": [round_vec(row * params.scale) for row in _sh(rig)],
                 "intensity": method,
                 "scale": params.scale,
                 "source": _source(rig),
@@ -398,7 +394,7 @@ def export_threejs(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
         lights.append(
             {
                 "name": f"light{index}",
-                "position": _vec(to_threejs(_direction(light))),
+                "position": round_vec(to_threejs(_direction(light))),
                 "color": colour,
                 "intensity": intensity,
                 "angularRadiusDeg": round_sig(light.get("angular_radius_deg", 0.0)),
@@ -409,7 +405,7 @@ def export_threejs(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
         "schema": 1,
         "frame": "three.js world: envlight (x, y, z) -> (-z, y, x); panorama centre on +X, right quarter on +Z",
         "background": {"url": _panorama(rig, params), "mapping": "EquirectangularReflectionMapping"},
-        "lightProbe": {"sh": [_vec(row) for row in sh], "intensity": 1.0},
+        "lightProbe": {"sh": [round_vec(row) for row in sh], "intensity": 1.0},
         "directionalLights": lights,
         "intensity": method,
         "scale": params.scale,
@@ -458,9 +454,9 @@ def export_unity(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
         lights.append(
             {
                 "name": f"light{index}",
-                "direction": _vec(d),
-                "forward": _vec(forward),
-                "rotation": _vec(quaternion_z_to(forward)),
+                "direction": round_vec(d),
+                "forward": round_vec(forward),
+                "rotation": round_vec(quaternion_z_to(forward)),
                 "eulerAngles": [round_sig(pitch), round_sig(yaw), 0.0],
                 "color": colour,
                 "intensity": intensity,
@@ -470,7 +466,7 @@ def export_unity(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
         "format": "envlight-unity",
         "schema": 1,
         "frame": "Unity world (left-handed, y up): envlight (x, y, z) -> (-z, y, -x); Skybox/Panoramic centre on +X",
-        "sphericalHarmonicsL2": [_vec(row) for row in unity_sh(_sh(rig) * params.scale)],
+        "sphericalHarmonicsL2": [round_vec(row) for row in unity_sh(_sh(rig) * params.scale)],
         "directionalLights": lights,
         "intensity": method,
         "scale": params.scale,
@@ -503,7 +499,7 @@ def export_arcore(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
     if key is None:
         direction, rgb = [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]
     else:
-        direction = _vec(to_arcore(_direction(key)))
+        direction = round_vec(to_arcore(_direction(key)))
         colour, intensity = colour_intensity(key["irradiance"], method, params.scale)
         rgb = [round_sig(c * intensity) for c in colour]
     sh = (sh_transform_matrix(FRAME_MATRICES["arcore"]) @ _sh(rig)) * ARCORE_SH_SIGNS[:, None] * params.scale
@@ -513,7 +509,7 @@ def export_arcore(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
         "frame": "ARCore world (= envlight-v1: y up, right-handed, panorama centre along -Z)",
         "mainLightDirection": direction,
         "mainLightIntensity": rgb,
-        "ambientSphericalHarmonics": _vec(sh.reshape(-1)),
+        "ambientSphericalHarmonics": round_vec(sh.reshape(-1)),
         "intensity": method,
         "scale": params.scale,
         "source": _source(rig),
@@ -627,8 +623,8 @@ def export_blender(rig: dict[str, Any], params: ExportParams) -> str:
         suns.append(
             {
                 "name": f"envlight_sun{index}",
-                "direction": _vec(d),
-                "rotation_wxyz": _vec([w, x, y, z]),
+                "direction": round_vec(d),
+                "rotation_wxyz": round_vec([w, x, y, z]),
                 "color": colour,
                 "strength": intensity,
                 "angle_deg": round_sig(2.0 * float(light.get("angular_radius_deg", 0.0))),

@@ -18,7 +18,7 @@ from envlight.ambient import sh_basis
 from envlight.cct import correlated_colour_temperature
 from envlight.detect import NOT_COMPUTED
 from envlight.frame import LUMA_REC709, angular_distance_deg, direction_to_azimuth_elevation, direction_to_pixel
-from envlight.rig import round_sig
+from envlight.rig import round_sig, round_vec
 
 
 def fold_into_sh(sh: np.ndarray, direction: np.ndarray, irradiance: np.ndarray) -> np.ndarray:
@@ -87,22 +87,19 @@ def merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any]
     sa, sb = float(a.get("solid_angle_sr", 0.0)), float(b.get("solid_angle_sr", 0.0))
     clipped = (sa * float(a.get("clipped_fraction", 0.0)) + sb * float(b.get("clipped_fraction", 0.0))) / area if area > 0 else 0.0
 
-    def vec(x: np.ndarray) -> list[float]:
-        return [round_sig(float(c)) for c in x]
-
     record: dict[str, Any] = {
-        "direction": vec(direction),
+        "direction": round_vec(direction),
         "azimuth_deg": round_sig(float(np.degrees(azimuth))),
         "elevation_deg": round_sig(float(np.degrees(elevation))),
         "pixel": [round_sig(float(u), 6), round_sig(float(v), 6)],
-        "color_rgb": vec(colour),
+        "color_rgb": round_vec(colour),
         "cct_kelvin": None if cct.kelvin is None else round_sig(cct.kelvin, 5),
         "duv": None if cct.duv is None else round_sig(cct.duv, 4),
-        "irradiance": vec(irradiance),
+        "irradiance": round_vec(irradiance),
         "intensity_thesis": brighter.get("intensity_thesis", 0.0),
         "solid_angle_sr": round_sig(area),
         "angular_radius_deg": round_sig(min(radius, 180.0)),
-        "peak_radiance": vec(peak),
+        "peak_radiance": round_vec(peak),
         "clipped_fraction": round_sig(float(np.clip(clipped, 0.0, 1.0)), 4),
     }
     if cct.reason is not None:

@@ -40,7 +40,8 @@ def round_sig(value: float | None, digits: int = SIGNIFICANT_DIGITS) -> float | 
     return float(f"{value:.{digits}g}")
 
 
-def _vec(values: Any) -> list[float]:
+def round_vec(values: Any) -> list[float]:
+    """Every value of an array-like, flattened, rounded by :func:`round_sig` (7 digits)."""
     return [round_sig(v) for v in np.asarray(values, dtype=np.float64).ravel()]
 
 
@@ -48,18 +49,18 @@ def light_to_dict(light: Light, *, scale_u: float = 1.0, scale_v: float = 1.0) -
     """One light of the contract; ``scale_*`` map analysis-resolution pixels to the input's."""
     u, v = light.pixel
     record: dict[str, Any] = {
-        "direction": _vec(light.direction),
+        "direction": round_vec(light.direction),
         "azimuth_deg": round_sig(light.azimuth_deg),
         "elevation_deg": round_sig(light.elevation_deg),
         "pixel": [round_sig((u + 0.5) * scale_u - 0.5, 6), round_sig((v + 0.5) * scale_v - 0.5, 6)],
-        "color_rgb": _vec(light.color_rgb),
+        "color_rgb": round_vec(light.color_rgb),
         "cct_kelvin": None if light.cct.kelvin is None else round_sig(light.cct.kelvin, 5),
         "duv": None if light.cct.duv is None else round_sig(light.cct.duv, 4),
-        "irradiance": _vec(light.irradiance),
+        "irradiance": round_vec(light.irradiance),
         "intensity_thesis": round_sig(light.intensity_thesis),
         "solid_angle_sr": round_sig(light.solid_angle_sr),
         "angular_radius_deg": round_sig(light.angular_radius_deg),
-        "peak_radiance": _vec(light.peak_radiance),
+        "peak_radiance": round_vec(light.peak_radiance),
         "clipped_fraction": round_sig(light.clipped_fraction, 4),
         "irradiance_source": light.irradiance_source,
     }
@@ -108,7 +109,7 @@ def rig_document(
         "lights": [light_to_dict(light, scale_u=scale_u, scale_v=scale_v) for light in result.lights],
         "ambient": {
             "mean_luminance": round_sig(result.ambient.mean_luminance),
-            "sh": [_vec(row) for row in result.ambient.sh],
+            "sh": [round_vec(row) for row in result.ambient.sh],
         },
         "params": params,
     }
