@@ -379,7 +379,7 @@ def decide_effects(
         fit, lights, sh = _fit_step(scene, lights, sh)
         history = _History(tuple(reflections + steps), fit)
     else:
-        history = _History((), {"applied": False, "reason": reasons.fit(None, params)})
+        history = _History((), {"applied": False, "reason": reasons.fit(None, False, params)})
     return Effects(lights=tuple(light.record for light in lights), sh=sh, block=_block(scene, rig, lights, sh, history))
 
 
@@ -547,7 +547,7 @@ def _fit_step(scene: _Scene, lights: list[_Light], sh: np.ndarray) -> tuple[dict
         "gains": [round_sig(float(g), DIGITS) for g in gains], "gain_range": list(params.fit_gain_range),
     }
     applied = after < before
-    block |= {"applied": applied, "reason": reasons.fit((len(lights), len(scorer.normals), before, after), params)}
+    block |= {"applied": applied, "reason": reasons.fit((len(lights), len(scorer.normals), before, after), applied, params)}
     return (block, fitted, fitted_sh) if applied else (block, lights, sh)
 
 

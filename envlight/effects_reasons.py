@@ -2,7 +2,9 @@
 writes, composed here from the numbers its phases measured and the thresholds
 (:class:`envlight.effects.EffectsParams`) they were compared with.
 
-Pure string formatting: no decision is taken here (each function is told the outcome).
+String formatting: each function is told the outcome. Only where the outcome does not say
+which limit was missed — a key light without a shadow: too broad or too weak — does
+:func:`shadows` compare its numbers with the thresholds again.
 """
 
 from __future__ import annotations
@@ -42,13 +44,13 @@ def merge(separation: float, radii: tuple[float, float], increase: float, params
             f"diffuse error {increase:+.4f} <= {params.max_step_increase}")
 
 
-def fit(made: tuple[int, int, float, float] | None, params: EffectsParams) -> str:
+def fit(made: tuple[int, int, float, float] | None, applied: bool, params: EffectsParams) -> str:
     """The fit's outcome; ``made``: (lights, normals, error before, error after) of a fit
-    made (kept when it lowers the error), None for ``rig=full``."""
+    made, None for ``rig=full``; ``applied``: whether it was kept (it lowered the error)."""
     if made is None:
         return "rig=full: the lights as detected (thesis behaviour), not fitted"
     count, normals, before, after = made
-    if not after < before:
+    if not applied:
         return f"the fit would not lower the diffuse error ({after:.4f} >= {before:.4f})"
     return (f"least-squares fit of {count} light gain(s) (colour kept, each in {params.fit_gain_range}) and the SH to the "
             f"panorama's diffuse irradiance over {normals} normals at {params.fit_truth_width} columns: "
