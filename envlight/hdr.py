@@ -515,10 +515,10 @@ def merge_bracket(frames: Sequence[np.ndarray], times: Sequence[float], params: 
     notes: list[str] = []
     shifts = [(0, 0)] * len(checked)
     if params.align and len(checked) > 1:
-        if min(checked[0].shape[:2]) < 2:
-            notes.append(f"frames of {checked[0].shape[1]}x{checked[0].shape[0]} are too small to align; not aligned")
-        else:
+        try:  # align_frames refuses frames too small to align: then they stay as they are
             checked, shifts = align_frames(checked, t, max_bits=params.align_bits)
+        except ImageShapeError as exc:
+            notes.append(f"{exc}; not aligned")
     if params.response == "calibrate":
         response, note = calibrate_response(checked, t, samples=params.samples, smoothness=params.smoothness)
         kind = "calibrate" if note is None else "srgb"
