@@ -324,12 +324,18 @@ def test_exr_with_subsampled_channels_is_a_clear_error(tmp_path, monkeypatch):
         def __init__(self, *args, **kwargs):
             pass
 
+        closed = False
+
         def header(self):
             return {"channels": {"R": Channel(1), "G": Channel(2), "B": Channel(1)}}
+
+        def close(self):
+            FakeInputFile.closed = True
 
     monkeypatch.setattr(OpenEXR, "InputFile", FakeInputFile)
     with pytest.raises(ImageShapeError, match="subsampled"):
         io.read_panorama(path)
+    assert FakeInputFile.closed  # the reader closes the file on its error path too
 
 
 def test_header_fallback_parsers(tmp_path):
