@@ -188,6 +188,38 @@ def ground_over_sky(luma: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     return math.log(max(float(np.median(ground)), LOG_FLOOR) / max(float(np.median(sky)), LOG_FLOOR))
 
 
+#: :func:`blue_sky_share` judges the sky above this elevation (degrees) ...
+SKY_MIN_ELEVATION_DEG = 15.0
+#: ... and counts a pixel as blue sky when its blue exceeds its red by this factor.
+BLUE_OVER_RED = 1.15
+
+
+def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """The share of the photo's upper sky that is blue: over the known, unclipped pixels above
+    :data:`SKY_MIN_ELEVATION_DEG`, the solid-angle share whose blue exceeds red by
+    :data:`BLUE_OVER_RED`. A clear sky is blue — Rayleigh scattering, radiance ∝ λ⁻⁴
+    (Strutt 1871, "On the light from the sky, its polarization and colour") puts several
+    times more blue than red into it — while a ceiling, a wall, foliage or an overcast sky
+    are not; a sun needs a sky (:class:`RecoverParams`, ``sun_min_blue_sky``). Domain:
+    ``image`` ``(H, W, 3)`` linear ≥ 0 (non-finite pixels count as not blue), ``clipped``
+    ``(H, W)`` in [0, 1] (pixels ≥ :data:`BLOB_CLIPPED` are not judged), ``valid`` optional
+    ``(H, W)`` bool; range [0, 1], or NaN when no pixel there is known and unclipped
+    (nothing to judge)."""
+    h, w = clipped.shape
+    above = np.degrees(row_elevations(h)) > SKY_MIN_ELEVATION_DEG
+    judged = np.asarray(clipped[above]) < BLOB_CLIPPED
+    if valid is not None:
+        judged &= np.asarray(valid[above], dtype=bool)
+    weights = judged * row_solid_angles(h, w)[above][:, None]
+    total = float(np.sum(weights))
+    if not total > 0.0:
+        return math.nan
+    sky = image[above]
+    with np.errstate(invalid="ignore"):
+        blue = sky[..., 2] > BLUE_OVER_RED * sky[..., 0]
+    return float(np.sum(weights * blue)) / total
+
+
 def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.ndarray, label: int, rows: np.ndarray, cols: np.ndarray,
           area: float, flux: np.ndarray, scene: dict[str, float]) -> Blob:
     """One blob's cues and centres (:func:`clipped_blobs`), from a window around it."""
@@ -331,6 +363,9 @@ class RecoverParams:
         room or a gap in foliage) and its core at or above this elevation; only the blob of
         largest estimated energy qualifies, and only if that energy is at least
         ``sun_min_share`` of the scene's estimated total.
+    sun_min_blue_sky: and only if at least this share of the photo's upper sky is blue
+        (:func:`blue_sky_share`; a photo whose upper sky is all clipped or unknown is not
+        judged): a sun, not a lamp, a window or a skylight seen from inside.
     sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
         first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
         surroundings of a lit wall.
@@ -353,6 +388,7 @@ class RecoverParams:
     sun_min_elevation_deg: float = -3.0
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
+    sun_min_blue_sky: float = 0.4
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -369,6 +405,7 @@ class RecoverParams:
         check_range("sun_min_share", self.sun_min_share, 0.0, 1.0)
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
+        check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
             raise ParameterError(f"work_width={self.work_width!r} must be an integer >= 16")
@@ -382,12 +419,14 @@ class RecoverParams:
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
     ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution (the
-    cues it used are ``blob.cues``)."""
+    cues it used are ``blob.cues``); ``blue_sky_share``: the photo's :func:`blue_sky_share`
+    when the sun test reached it for this blob, else None."""
 
     blob: Blob
     kind: str
     gain: float
     irradiance_range: tuple[float, float]
+    blue_sky_share: float | None = None
 
 
 @dataclass(frozen=True)
@@ -460,12 +499,13 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
     total = blobs[0].scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
     energy = [g * m for g, m in zip(gains, measured, strict=True)]
-    sun_index = None
+    sun_index, sky_share = None, None
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
     b = blobs[top]
     if (gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff):
-        sun_index = top
+        sky_share = blue_sky_share(small_image, small_clipped, small_valid)
+        sun_index = top if math.isnan(sky_share) or sky_share >= params.sun_min_blue_sky else None
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -480,7 +520,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
-        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain))))
+        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
+                                  blue_sky_share=sky_share if i == top else None))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
@@ -536,6 +577,12 @@ def _core_disc(direction: tuple[float, float, float], radius_deg: float, height:
     return np.array([min(int(v), height - 1)]), np.array([min(int(u), width - 1)])
 
 
+def _sky_cue(estimate: Estimate) -> dict[str, float]:
+    """The sun test's sky share, for a light's ``cues`` (when it was measured and finite)."""
+    share = estimate.blue_sky_share
+    return {"blue_sky_share": share} if share is not None and math.isfinite(share) else {}
+
+
 def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
     """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
@@ -572,5 +619,5 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         spread = (high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300) if estimate.gain > 1.0 else 1.0
         high = measured + (value - measured) * max(spread, 1.0)
         out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
-                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain}))
+                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | _sky_cue(estimate)))
     return out

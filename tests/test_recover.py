@@ -27,8 +27,11 @@ from envlight.frame import (
 )
 from envlight.jobs import DetectJob, detect_panorama
 from envlight.recover import (
+    BLUE_OVER_RED,
     LOG_FLOOR,
+    SKY_MIN_ELEVATION_DEG,
     RecoverParams,
+    blue_sky_share,
     clipped_blobs,
     ground_over_sky,
     recover_clipped,
@@ -324,3 +327,76 @@ def test_ground_over_sky_is_a_scene_cue_of_every_blob() -> None:
     blobs = clipped_blobs(photo, clipped)
     assert blobs and len({b.cues["log_ground_over_sky"] for b in blobs}) == 1
     assert blobs[0].cues["log_ground_over_sky"] == ground_over_sky(luminance(photo), clipped)
+
+
+def _grey_sky(scene: np.ndarray) -> np.ndarray:
+    """``scene`` with every pixel above the horizon at its own luminance in grey (R = G = B):
+    the same light, a sky that is not blue."""
+    h = scene.shape[0]
+    up = (np.arange(h) + 0.5 < h / 2)[:, None, None]
+    return np.where(up, luminance(scene)[:, :, None] * np.ones(3, np.float32), scene).astype(np.float32)
+
+
+def test_blue_sky_share_reads_the_upper_sky_only() -> None:
+    h, w = 64, 128
+    el = 90.0 - (np.arange(h) + 0.5) * 180.0 / h
+    none = np.zeros((h, w), np.float32)
+    blue_sky = np.where((el > 0.0)[:, None, None], np.array([0.4, 0.6, 1.0], np.float32), np.array([0.3, 0.3, 0.3], np.float32))
+    blue_sky = (blue_sky * np.ones((h, w, 1), np.float32)).astype(np.float32)
+    assert blue_sky_share(blue_sky, none) == 1.0
+    grey = np.full((h, w, 3), 0.5, np.float32)
+    assert blue_sky_share(grey, none) == 0.0
+    assert blue_sky_share(np.zeros((h, w, 3), np.float32), none) == 0.0  # black is not blue
+    half = blue_sky.copy()
+    half[:, : w // 2] = 0.5  # half the columns grey: every row holds equal solid angles of each
+    assert blue_sky_share(half, none) == pytest.approx(0.5, rel=rtol(np.float64))
+    valid = np.zeros((h, w), bool)
+    valid[:, w // 2:] = True  # a partial sphere that only saw the blue half
+    assert blue_sky_share(half, none, valid) == 1.0
+    low_blue = grey.copy()
+    low_blue[(el < SKY_MIN_ELEVATION_DEG)] = (0.2, 0.4, 1.0)  # blue below 15°: a lake, a low band of sky
+    assert blue_sky_share(low_blue, none) == 0.0
+    barely = np.full((h, w, 3), 0.5, np.float32)
+    barely[..., 2] = 0.5 * BLUE_OVER_RED * 0.999  # just under the factor
+    assert blue_sky_share(barely, none) == 0.0
+    clipped = none.copy()
+    clipped[el > SKY_MIN_ELEVATION_DEG - 5.0] = 1.0  # the whole upper sky clipped: nothing to judge
+    assert math.isnan(blue_sky_share(blue_sky, clipped))
+    assert math.isnan(blue_sky_share(blue_sky, none, np.zeros((h, w), bool)))
+    holes = blue_sky.copy()
+    holes[2, :] = np.nan  # non-finite pixels count as not blue
+    holes[3, :, 2] = np.inf  # ... an infinite blue is still bluer than red
+    share = blue_sky_share(holes, none)
+    assert 0.0 < share < 1.0 and math.isfinite(share)
+
+
+def test_a_sun_needs_a_blue_sky() -> None:
+    """The sunny scene with its sky turned grey keeps every other cue of a sun (the same
+    luminance everywhere) but is not called one; without the sky test it is."""
+    scene, _ = sunny_scene()
+    for capture in (MEAN, GEOMETRIC):
+        sun, photo = the_sun(scene, capture)
+        assert sun.blue_sky_share is not None and sun.blue_sky_share > 0.9  # the synthetic sky: B/R = 1.6
+        grey_photo, grey_clipped = photo_of(_grey_sky(scene), capture)
+        assert blue_sky_share(grey_photo, grey_clipped) < 0.05  # JPEG chroma noise only
+        estimates = recover_clipped(grey_photo, grey_clipped).estimates
+        assert not [e for e in estimates if e.kind == "sun"]
+        assert estimates[0].blue_sky_share == blue_sky_share(grey_photo, grey_clipped)  # recorded for the top blob
+        assert [e for e in recover_clipped(grey_photo, grey_clipped, RecoverParams(sun_min_blue_sky=0.0)).estimates if e.kind == "sun"]
+
+
+def test_an_interior_skylight_is_not_called_a_sun() -> None:
+    """A bright, aureoled light overhead in a warm, sky-less room (the sunny scene's light in
+    grey, under a warm cast): its energy is still estimated, but as a clipped light, not a sun
+    (this one is compact and strong, so it may still cast a hard shadow)."""
+    scene, _ = sunny_scene(sun_elevation_deg=70.0)
+    room = (_grey_sky(scene) * np.array([1.0, 0.85, 0.65], np.float32)).astype(np.float32)
+    photo, _ = photo_of(room, MEAN)
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<room>")
+    _, _, document = detect_panorama(panorama, DetectJob(images=False, read_metadata=False))
+    assert not any(light.get("kind") == "sun" for light in document["lights"])
+    assert any(light.get("irradiance_source") == "estimated" for light in document["lights"])
+    sunny, _ = photo_of(scene, MEAN)
+    _, _, outdoors = detect_panorama(io.Panorama.from_array(sunny, kind="ldr", path="<sunny>"), DetectJob(images=False, read_metadata=False))
+    key = next(light for light in outdoors["lights"] if light.get("kind") == "sun")
+    assert key["cues"]["blue_sky_share"] > 0.9
