@@ -16,7 +16,15 @@ direction is compared with the truth's source. Methods:
   sphere: the eigenvector of ``Σ Ω n nᵀ`` of smallest eigenvalue, ``n = p × t``);
 * ``widest-row``: ``shipped``, lowered to the elevation of the blob's widest row
   (``n_row cos(el)``) when the blob's lowest pixel in the centre's column is within 10° of
-  the horizon and that row lies above it.
+  the horizon and that row lies above it;
+* ``profile``: the elevation of the power-law aureole ``log L = a − n log(el − el_sun)``
+  fitted (least squares, ``el_sun`` on a 0.25° grid, ``n`` ≥ 0) to the unclipped luminance
+  above the blob in ``shipped``'s column (±1 pixel), up to 40° above its top;
+* ``sky-fit``: the sun direction whose sky model best explains the whole upper sky at 128
+  columns — ``log L`` linear in ``[1, cos θ, 1 / (cos θ + 0.1), log(γ + 0.03), γ, cos² γ]``
+  (a Perez-like gradation in the zenith angle θ and indicatrix in the angle γ from the sun,
+  in log), clipped pixels as lower bounds (censored), a Cauchy loss against occluders —
+  over candidates at the blob's pixels, then refined on 1.5° and 0.5° grids.
 
 ``--synthetic``: instead, the synthetic clear skies of ``tests/synthetic.sunny_scene``
 (Perez-like, brighter towards the horizon, a known sun) at 4°, 8°, 12° and 20° elevation,
@@ -107,6 +115,95 @@ def widest_row_centre(blob: Blob, shape: tuple[int, int]) -> np.ndarray:
     return azimuth_elevation_to_direction(azimuth, math.radians(widest))
 
 
+def profile_centre(image: np.ndarray, clipped: np.ndarray, blob: Blob, span_deg: float = 40.0) -> np.ndarray | None:
+    """``profile`` (see the module docstring)."""
+    h, w = clipped.shape
+    centre = np.asarray(sun_centre(blob))
+    u, _ = direction_to_pixel(centre, w, h)
+    cols = [(int(u) + k) % w for k in (-1, 0, 1)]
+    inside = np.zeros((h, w), bool)
+    inside[blob.rows, blob.cols] = True
+    rows_in = np.nonzero(inside[:, cols].any(axis=1))[0]
+    if not rows_in.size:
+        return None
+    top, bottom = int(rows_in.min()), int(rows_in.max())
+    elevations = np.degrees(row_elevations(h))
+    luma = luminance(image)[:, cols].mean(axis=1)
+    above = [r for r in range(top - 1, -1, -1) if elevations[r] <= elevations[top] + span_deg and clipped[r, cols].max() < BLOB_CLIPPED and luma[r] > 1e-3]
+    if len(above) < 6:
+        return None
+    el, y = elevations[above], np.log(luma[above])
+    best = None
+    for candidate in np.arange(max(elevations[bottom] - 2.0, -5.0), elevations[top] - 0.25, 0.25):
+        design = np.stack([np.ones_like(el), -np.log(el - candidate)], axis=1)
+        beta = np.linalg.lstsq(design, y, rcond=None)[0]
+        residual = float(np.sum((design @ beta - y) ** 2))
+        if beta[1] >= 0.0 and (best is None or residual < best[0]):
+            best = (residual, candidate)
+    if best is None:
+        return None
+    azimuth, _ = direction_to_azimuth_elevation(centre)
+    return azimuth_elevation_to_direction(float(azimuth), math.radians(best[1]))
+
+
+def _sky_fit_scores(p: np.ndarray, y: np.ndarray, censored: np.ndarray, omega: np.ndarray, candidates: np.ndarray, iterations: int = 4) -> np.ndarray:
+    """``sky-fit``'s robust, censored least-squares loss for each candidate sun ``(K, 3)``."""
+    cos_gamma = np.clip(p @ candidates.T, -1.0, 1.0)
+    gamma = np.arccos(cos_gamma)
+    cos_theta = np.broadcast_to(p[:, 1:2], cos_gamma.shape)
+    design = np.stack([np.ones_like(cos_gamma), cos_theta, 1.0 / (cos_theta + 0.1), np.log(gamma + 0.03), gamma, cos_gamma**2], axis=-1)
+    weights = np.where(censored[:, None], 0.0, omega[:, None] * np.ones(cos_gamma.shape))
+    residual = np.zeros(cos_gamma.shape)
+    for _ in range(iterations):
+        normal = np.einsum("nkb,nk,nkc->kbc", design, weights, design) + 1e-6 * np.eye(design.shape[-1])
+        beta = np.linalg.solve(normal, np.einsum("nkb,nk,n->kb", design, weights, y)[..., None])[..., 0]
+        predicted = np.einsum("nkb,kb->nk", design, beta)
+        residual = np.where(censored[:, None], np.maximum(y[:, None] - predicted, 0.0), y[:, None] - predicted)
+        weights = omega[:, None] / (1.0 + (residual / 0.5) ** 2)  # Cauchy weights: occluders, clouds
+        weights = np.where(censored[:, None] & (predicted >= y[:, None]), 0.0, weights)  # a bound already met
+    return np.sum(omega[:, None] * np.log1p((residual / 0.5) ** 2), axis=0)
+
+
+def sky_fit_centre(image: np.ndarray, clipped: np.ndarray, blob: Blob, fit_width: int = 128) -> np.ndarray | None:
+    """``sky-fit`` (see the module docstring)."""
+    h0, w0 = clipped.shape
+    inside = np.zeros((h0, w0), np.float32)
+    inside[blob.rows, blob.cols] = 1.0
+    small, small_clipped, small_inside = (area_downsample(a, fit_width) for a in (image, clipped, inside))
+    h, w = small_clipped.shape
+    rr, cc = np.mgrid[0:h, 0:w]
+    p = pixel_to_direction(cc.ravel() + 0.5, rr.ravel() + 0.5, w, h)
+    luma = luminance(small).ravel().astype(np.float64)
+    censored = small_clipped.ravel() >= BLOB_CLIPPED
+    keep = (p[:, 1] > math.sin(math.radians(2.0))) & ((luma > 1e-4) | censored)
+    p, luma, censored = p[keep], luma[keep], censored[keep]
+    omega = np.repeat(row_solid_angles(h, w), w)[keep]
+    y = np.where(censored, 0.0, np.log(np.maximum(luma, 1e-4)))
+    br, bc = np.nonzero(small_inside >= 0.3)
+    candidates = pixel_to_direction(bc + 0.5, br + 0.5, w, h)
+    if not len(candidates):
+        return None
+    scores = np.concatenate([_sky_fit_scores(p, y, censored, omega, candidates[i:i + 64]) for i in range(0, len(candidates), 64)])
+    best = candidates[int(np.argmin(scores))]
+    for step in (1.5, 0.5):
+        t1 = np.cross(best, [0.0, 1.0, 0.0])
+        t1 /= np.linalg.norm(t1) + 1e-12
+        t2 = np.cross(best, t1)
+        grid = np.array([best + math.radians(step) * (a * t1 + b * t2) for a in range(-2, 3) for b in range(-2, 3)])
+        grid /= np.linalg.norm(grid, axis=1, keepdims=True)
+        best = grid[int(np.argmin(_sky_fit_scores(p, y, censored, omega, grid)))]
+    return best
+
+
+def place(method: str, image: np.ndarray, clipped: np.ndarray, blob: Blob) -> np.ndarray | None:
+    """The sun direction ``method`` (module docstring) gives ``blob`` of the analysis ``image``."""
+    if method == "shipped":
+        return np.asarray(sun_centre(blob))
+    if method == "widest-row":
+        return widest_row_centre(blob, clipped.shape)
+    return {"gradient": gradient_centre, "profile": profile_centre, "sky-fit": sky_fit_centre}[method](image, clipped, blob)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="photo_bench's blob collection: each scene's prior fitted on the others")
@@ -125,8 +222,7 @@ def main() -> int:
             continue
         small = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32) if image.shape[1] > params.work_width else image
         small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32) if image.shape[1] > params.work_width else clipped
-        found = {"shipped": np.asarray(sun_centre(suns[0])), "gradient": gradient_centre(small, small_clipped, suns[0]),
-                 "widest-row": widest_row_centre(suns[0], small_clipped.shape)}
+        found = {method: place(method, small, small_clipped, suns[0]) for method in methods}
         cells = []
         for method in methods:
             angle = math.nan if found[method] is None else float(angular_distance_deg(found[method], key))
