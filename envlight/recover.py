@@ -389,7 +389,6 @@ class RecoverParams:
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
     sun_min_blue_sky: float = 0.4
-    sun_sky_weight: float = 0.0
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -507,8 +506,6 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff):
         sky_share = blue_sky_share(small_image, small_clipped, small_valid)
         sun_index = top if math.isnan(sky_share) or sky_share >= params.sun_min_blue_sky else None
-        if sun_index is not None and params.sun_sky_weight > 0.0:  # TRIAL: the clear-sky value, combined in log space
-            gains[top] = _clear_sky_gain(small_image, b, gains[top], measured[top], params.sun_sky_weight, params.max_gain)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -526,25 +523,6 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
                                   blue_sky_share=sky_share if i == top else None))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
-
-
-def _clear_sky_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, weight: float, max_gain: float) -> float:
-    """TRIAL: ``exp((1 − w) log g + w log g_clear)``, ``g_clear = 1 + (DNI/DHI)(z) E_sky,h / E_clip``
-    (Ineichen & Perez 2002 at the sun centre's elevation, TL 3; ``E_sky,h`` the photo's sky's
-    horizontal irradiance outside the blob)."""
-    from envlight.detect import luminance
-    from envlight.solar import ineichen_perez
-
-    h, w = image.shape[:2]
-    weights = np.broadcast_to((row_solid_angles(h, w) * np.maximum(np.sin(row_elevations(h)), 0.0))[:, None], (h, w)).copy()
-    weights[blob.rows, blob.cols] = 0.0
-    sky = float(np.sum(luminance(image) * weights))
-    elevation = math.degrees(math.asin(min(max(float(sun_centre(blob)[1]), -1.0), 1.0)))
-    _, dni, dhi = ineichen_perez(90.0 - max(elevation, 0.5))
-    if not (dhi > 0.0 and sky > 0.0 and measured > 0.0):
-        return gain
-    clear = 1.0 + dni / dhi * sky / measured
-    return min(max(math.exp((1.0 - weight) * math.log(gain) + weight * math.log(clear)), 1.0), max_gain)
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
