@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 
 #: Cue names, in the order of the model's coefficients (after the intercept).
 FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log_scene_mean", "log_clipped_share", "log_energy_share",
-            "log_ground_over_sky", "log_aureole_gain")
+            "log_ground_over_sky")
 
 #: Pixels at least this clipped belong to a blob.
 BLOB_CLIPPED = 0.5
@@ -288,31 +288,12 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
         "log_clipped_share": scene["log_clipped_share"],
         "log_energy_share": scene["log_energy_share"],
         "log_ground_over_sky": scene["log_ground_over_sky"],
-        "log_aureole_gain": aureole_log_gain(ring1_value, ring2_value, radius, d1),
     }
     return Blob(label=label, rows=rows, cols=cols, direction=tuple(float(c) for c in direction),  # type: ignore[arg-type]
                 solid_angle_sr=area, radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
                 irradiance=tuple(float(c) for c in flux), cues=cues,  # type: ignore[arg-type]
                 contour_direction=None if contour is None else tuple(float(c) for c in contour),  # type: ignore[arg-type]
                 surrounded=math.isfinite(ring1), scene_energy=scene["total"])
-
-
-#: TRIAL: angular radius (degrees) below which :func:`aureole_log_gain`'s power law stops rising.
-AUREOLE_CORE_DEG = 0.5
-
-
-def aureole_log_gain(ring1: float, ring2: float, radius_deg: float, ring_deg: float) -> float:
-    """TRIAL: the log gain of a clipped cap if the luminance inside it continued the power law
-    its two rings fall off by, ``L(ρ) = L₁ (ρ / ρ₁)^-n`` (``ρ₁ = r + d/2``, ``ρ₂ = r + 2d``,
-    ``n = ln(L₁ / L₂) / ln(ρ₂ / ρ₁)`` in [0, 4]), flat inside :data:`AUREOLE_CORE_DEG`:
-    ``ln(∫_cap L dΩ / (π r²))``, small-angle, clip level 1."""
-    l1, l2 = max(ring1, LOG_FLOOR), max(ring2, LOG_FLOOR)
-    r, rho0 = max(radius_deg, AUREOLE_CORE_DEG), AUREOLE_CORE_DEG
-    rho1, rho2 = r + 0.5 * ring_deg, r + 2.0 * ring_deg
-    n = min(max(math.log(l1 / l2) / math.log(rho2 / rho1), 0.0), 4.0)
-    ring = math.log(r / rho0) if abs(n - 2.0) < 1e-6 else (r ** (2.0 - n) - rho0 ** (2.0 - n)) / (2.0 - n)
-    energy = 2.0 * math.pi * l1 * rho1**n * (ring + 0.5 * rho0 ** (2.0 - n))
-    return math.log(max(energy / (math.pi * r * r), LOG_FLOOR))
 
 
 def _contour_centre(edge: np.ndarray, top: int, window_cols: np.ndarray, shape: tuple[int, int], core: np.ndarray,
@@ -356,8 +337,8 @@ class Prior:
 #: log-gain-pair``); ``sigma``: the leave-one-scene-out RMS log error of their mean on the
 #: blobs holding ≥ 1 % of it.
 PRIOR = Prior(
-    members=(("log-gain", (-2.83, 1.736, 0.1916, 0.1441, 0.2494, -0.4874, -0.8876, -1.765, 0.4686, 0.0)),
-             ("log-gain", (-2.687, 1.32, -0.191, 0.3739, 0.136, -0.2717, -0.8054, -1.439, 0.0, 0.0))),
+    members=(("log-gain", (-2.83, 1.736, 0.1916, 0.1441, 0.2494, -0.4874, -0.8876, -1.765, 0.4686)),
+             ("log-gain", (-2.687, 1.32, -0.191, 0.3739, 0.136, -0.2717, -0.8054, -1.439, 0.0))),
     sigma=1.31,
     provenance="benchmarks/clip_prior_fit.py --target log-gain-pair, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
