@@ -389,7 +389,6 @@ class RecoverParams:
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
     sun_min_blue_sky: float = 0.4
-    sun_sky_gain: float = 0.0
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -513,8 +512,6 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
         share = _disc_share(blob, params) if kind == "sun" else 0.0
-        if kind == "sun" and params.sun_sky_gain > 1.0 and gain > params.sun_sky_gain:  # TRIAL
-            share = max(share, (gain - params.sun_sky_gain) / (gain - 1.0))
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
