@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 
 #: Cue names, in the order of the model's coefficients (after the intercept).
 FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log_scene_mean", "log_clipped_share", "log_energy_share",
-            "log_ground_over_sky", "log_solid_angle_squared")
+            "log_ground_over_sky")
 
 #: Pixels at least this clipped belong to a blob.
 BLOB_CLIPPED = 0.5
@@ -288,7 +288,6 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
         "log_clipped_share": scene["log_clipped_share"],
         "log_energy_share": scene["log_energy_share"],
         "log_ground_over_sky": scene["log_ground_over_sky"],
-        "log_solid_angle_squared": math.log(max(area, 1e-12)) ** 2,
     }
     return Blob(label=label, rows=rows, cols=cols, direction=tuple(float(c) for c in direction),  # type: ignore[arg-type]
                 solid_angle_sr=area, radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
@@ -338,8 +337,8 @@ class Prior:
 #: log-gain-pair``); ``sigma``: the leave-one-scene-out RMS log error of their mean on the
 #: blobs holding ≥ 1 % of it.
 PRIOR = Prior(
-    members=(("log-gain", (-2.83, 1.736, 0.1916, 0.1441, 0.2494, -0.4874, -0.8876, -1.765, 0.4686, 0.0)),
-             ("log-gain", (-2.687, 1.32, -0.191, 0.3739, 0.136, -0.2717, -0.8054, -1.439, 0.0, 0.0))),
+    members=(("log-gain", (-2.83, 1.736, 0.1916, 0.1441, 0.2494, -0.4874, -0.8876, -1.765, 0.4686)),
+             ("log-gain", (-2.687, 1.32, -0.191, 0.3739, 0.136, -0.2717, -0.8054, -1.439, 0.0))),
     sigma=1.31,
     provenance="benchmarks/clip_prior_fit.py --target log-gain-pair, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
