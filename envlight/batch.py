@@ -204,8 +204,9 @@ def _pool(work: Work, tasks: Sequence[Task], skip_existing: bool, jobs: int, max
     """Map over ``jobs`` worker processes, at most ``2 × jobs`` tasks submitted at a time.
 
     A worker that dies (killed, out of memory) breaks the pool: the tasks then in flight
-    are re-run one at a time in a single-worker pool, so only the input that kills its
-    worker again gets an ``error`` record, and the batch goes on.
+    and unfinished are re-run one at a time in a single-worker pool, so only the input that
+    kills its worker again gets an ``error`` record, and the batch goes on; a task the broken
+    pool refused to take goes back to the queue.
     """
     import multiprocessing
     import sys
@@ -228,7 +229,14 @@ def _pool(work: Work, tasks: Sequence[Task], skip_existing: bool, jobs: int, max
             while (queue or inflight) and not broken:
                 while queue and len(inflight) < 2 * workers and not (isolate and inflight):
                     task = queue.popleft()
-                    inflight[pool.submit(_pool_task, task)] = task
+                    try:
+                        inflight[pool.submit(_pool_task, task)] = task
+                    except BrokenProcessPool:  # a worker died since the last wait: this one never ran
+                        queue.appendleft(task)
+                        broken = True
+                        break
+                if broken:
+                    break
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for future in done:
                     task = inflight.pop(future)
@@ -241,10 +249,16 @@ def _pool(work: Work, tasks: Sequence[Task], skip_existing: bool, jobs: int, max
                         else:
                             suspects.append(task)
             if broken:
+                unfinished = []
+                for future, task in inflight.items():  # what finished before the pool broke stands
+                    if future.done() and future.exception() is None:
+                        yield future.result()
+                    else:
+                        unfinished.append(task)
                 if isolate:
-                    queue.extendleft(reversed(list(inflight.values())))
+                    queue.extendleft(reversed(unfinished))
                 else:
-                    suspects.extend(inflight.values())
+                    suspects.extend(unfinished)
 
 
 def _dask(work: Work, tasks: Sequence[Task], skip_existing: bool, client: Any) -> Iterator[dict[str, Any]]:

@@ -248,3 +248,43 @@ def test_pool_survives_a_killed_worker(tmp_path):
     records = batch.run_batch(tasks, _KillOn("p2.exr"), jobs=2)
     assert [r["status"] for r in records] == ["ok", "ok", "error", "ok", "ok", "ok"]
     assert "worker process died" in records[2]["error"] and batch.exit_code(records) == 1
+
+
+class _BreakingPool:
+    """A stand-in for ProcessPoolExecutor that runs tasks in process and breaks as a pool does
+    when a worker dies: the victim's future fails with BrokenProcessPool, and every later
+    ``submit`` raises it — the race in which a worker dies between two waits."""
+
+    def __init__(self, workers, mp_context=None, initializer=None, initargs=(), **_):
+        self.broken = False
+        initializer(*initargs)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, fn, task):
+        from concurrent.futures import Future
+        from concurrent.futures.process import BrokenProcessPool
+
+        if self.broken:
+            raise BrokenProcessPool("A child process terminated abruptly")
+        future = Future()
+        if task.path == "p2.exr":
+            self.broken = True
+            future.set_exception(BrokenProcessPool("A child process terminated abruptly"))
+        else:
+            future.set_result(fn(task))
+        return future
+
+
+def test_a_pool_broken_between_two_waits_refuses_no_task(tmp_path, monkeypatch):
+    import concurrent.futures
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", _BreakingPool)
+    tasks = [batch.Task(i, f"p{i}.exr", str(tmp_path / f"p{i}")) for i in range(6)]
+    records = batch.run_batch(tasks, lambda path, folder: ({"lights": []}, ()), jobs=2)
+    assert [r["status"] for r in records] == ["ok", "ok", "error", "ok", "ok", "ok"]
+    assert "worker process died" in records[2]["error"]
