@@ -208,23 +208,25 @@ def main() -> None:
         row(f"{name} only", held_out(data, [i]))
     every = list(range(len(FEATURES)))
     row("all cues, log gain", held_out(data, every))
-    row(f"all cues but {PAIR_WITHOUT}, log gain (the prior before it)", held_out(data, [c for c in every if c != FEATURES.index(PAIR_WITHOUT)]))
+    row(f"all cues but {PAIR_WITHOUT}, log gain (the pair's second member)", held_out(data, [c for c in every if c != FEATURES.index(PAIR_WITHOUT)]))
+    newest = FEATURES.index("blue_sky_share")
+    row("the pair without blue_sky_share (the prior before it)", held_out(data, [c for c in every if c != newest], PAIR))
     row("mean of the two log-gain models (shipped)", held_out(data, every, PAIR))
     row("all cues, logit share", held_out(data, list(range(len(FEATURES))), "logit-share"))
     row("all cues, mean of both", held_out(data, list(range(len(FEATURES))), "both"))
-    # what the seven-cue model leaves unexplained on each photo's top blob, against the
-    # eighth cue (the same on every blob of a photo), both held out
-    seven = [c for c in every if c != FEATURES.index(PAIR_WITHOUT)]
-    residual = y - held_out(data, seven)
+    # what the model on the other cues leaves unexplained on each photo's top blob, against
+    # each photo-level cue (the same on every blob of a photo), both held out
     photo = np.char.add(data["scene"].astype(str), np.char.add("/", data["capture"].astype(str)))
     top = np.array([np.flatnonzero(photo == p)[np.argmax(weight[photo == p])] for p in np.unique(photo)])
-    cue = data["x"][top, FEATURES.index(PAIR_WITHOUT)]
-    r, rw = np.corrcoef(residual[top], cue)[0, 1], np.cov(residual[top], cue, aweights=weight[top])
-    print(f"{PAIR_WITHOUT} against the seven-cue held-out residual of each photo's top blob ({top.size} photos): "
-          f"r = {r:.2f}, energy-weighted {rw[0, 1] / np.sqrt(rw[0, 0] * rw[1, 1]):.2f}")
-    for capture in np.unique(data["capture"]):
-        pick = data["capture"][top] == capture
-        print(f"  {capture}: r = {np.corrcoef(residual[top][pick], cue[pick])[0, 1]:.2f}")
+    for name in (PAIR_WITHOUT, "blue_sky_share"):
+        residual = y - held_out(data, [c for c in every if c != FEATURES.index(name)])
+        cue = data["x"][top, FEATURES.index(name)]
+        r, rw = np.corrcoef(residual[top], cue)[0, 1], np.cov(residual[top], cue, aweights=weight[top])
+        print(f"{name} against the held-out residual of the other cues' model on each photo's top blob ({top.size} photos): "
+              f"r = {r:.2f}, energy-weighted {rw[0, 1] / np.sqrt(rw[0, 0] * rw[1, 1]):.2f}")
+        for capture in np.unique(data["capture"]):
+            pick = data["capture"][top] == capture
+            print(f"  {capture}: r = {np.corrcoef(residual[top][pick], cue[pick])[0, 1]:.2f}")
     prior = fit_prior(data, target=args.target)
     print("fitted on all 28 (envlight.recover.PRIOR): members (target, (intercept, " + ", ".join(FEATURES) + ")), sigma:")
     for name, beta in prior.members:

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 
 #: Cue names, in the order of the model's coefficients (after the intercept).
 FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log_scene_mean", "log_clipped_share", "log_energy_share",
-            "log_ground_over_sky")
+            "log_ground_over_sky", "blue_sky_share")
 
 #: Pixels at least this clipped belong to a blob.
 BLOB_CLIPPED = 0.5
@@ -149,7 +149,7 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     by_blob = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
     scene = {"total": total, "log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
-             "log_ground_over_sky": ground_over_sky(luma, clipped, valid)}
+             "log_ground_over_sky": ground_over_sky(luma, clipped, valid), "blue_sky_share": _sky_cue(image, clipped, valid)}
     blobs = []
     ring_clipped = clipped if valid is None else np.where(valid, clipped, 1.0)  # unknown pixels are no ring
     for index in order:
@@ -220,6 +220,13 @@ def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     return float(np.sum(weights * blue)) / total
 
 
+def _sky_cue(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None) -> float:
+    """The ``blue_sky_share`` cue: :func:`blue_sky_share`, 0 when there is nothing to judge
+    (no unclipped, known pixel above :data:`SKY_MIN_ELEVATION_DEG`: no sky in view)."""
+    share = blue_sky_share(image, clipped, valid)
+    return 0.0 if math.isnan(share) else share
+
+
 def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.ndarray, label: int, rows: np.ndarray, cols: np.ndarray,
           area: float, flux: np.ndarray, scene: dict[str, float]) -> Blob:
     """One blob's cues and centres (:func:`clipped_blobs`), from a window around it."""
@@ -288,6 +295,7 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
         "log_clipped_share": scene["log_clipped_share"],
         "log_energy_share": scene["log_energy_share"],
         "log_ground_over_sky": scene["log_ground_over_sky"],
+        "blue_sky_share": scene["blue_sky_share"],
     }
     return Blob(label=label, rows=rows, cols=cols, direction=tuple(float(c) for c in direction),  # type: ignore[arg-type]
                 solid_angle_sr=area, radius_deg=radius, elevation_deg=math.degrees(float(elevation)),
@@ -337,8 +345,8 @@ class Prior:
 #: log-gain-pair``); ``sigma``: the leave-one-scene-out RMS log error of their mean on the
 #: blobs holding ≥ 1 % of it.
 PRIOR = Prior(
-    members=(("log-gain", (-2.83, 1.736, 0.1916, 0.1441, 0.2494, -0.4874, -0.8876, -1.765, 0.4686)),
-             ("log-gain", (-2.687, 1.32, -0.191, 0.3739, 0.136, -0.2717, -0.8054, -1.439, 0.0))),
+    members=(("log-gain", (-0.08763, 0.4654, -0.1491, -0.1526, 0.1881, 0.6918, -0.7788, -0.5795, 0.4607, 1.095)),
+             ("log-gain", (0.1677, 0.003097, -0.5393, 0.06069, 0.07418, 0.9531, -0.6935, -0.2091, 0.0, 1.141))),
     sigma=1.31,
     provenance="benchmarks/clip_prior_fit.py --target log-gain-pair, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
@@ -364,8 +372,8 @@ class RecoverParams:
         largest estimated energy qualifies, and only if that energy is at least
         ``sun_min_share`` of the scene's estimated total.
     sun_min_blue_sky: and only if at least this share of the photo's upper sky is blue
-        (:func:`blue_sky_share`; a photo whose upper sky is all clipped or unknown is not
-        judged): a sun, not a lamp, a window or a skylight seen from inside.
+        (the ``blue_sky_share`` cue, :func:`blue_sky_share`; 0 for a photo that shows no
+        unclipped sky above 15°): a sun, not a lamp, a window or a skylight seen from inside.
     sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
         first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
         surroundings of a lit wall.
@@ -419,14 +427,12 @@ class RecoverParams:
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
     ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution (the
-    cues it used are ``blob.cues``); ``blue_sky_share``: the photo's :func:`blue_sky_share`
-    when the sun test reached it for this blob, else None."""
+    cues it used are ``blob.cues``)."""
 
     blob: Blob
     kind: str
     gain: float
     irradiance_range: tuple[float, float]
-    blue_sky_share: float | None = None
 
 
 @dataclass(frozen=True)
@@ -499,13 +505,13 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
     total = blobs[0].scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
     energy = [g * m for g, m in zip(gains, measured, strict=True)]
-    sun_index, sky_share = None, None
+    sun_index = None
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
     b = blobs[top]
     if (gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
-            and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff):
-        sky_share = blue_sky_share(small_image, small_clipped, small_valid)
-        sun_index = top if math.isnan(sky_share) or sky_share >= params.sun_min_blue_sky else None
+            and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
+            and b.cues["blue_sky_share"] >= params.sun_min_blue_sky):
+        sun_index = top
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -520,8 +526,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
-        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
-                                  blue_sky_share=sky_share if i == top else None))
+        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain))))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
@@ -577,12 +582,6 @@ def _core_disc(direction: tuple[float, float, float], radius_deg: float, height:
     return np.array([min(int(v), height - 1)]), np.array([min(int(u), width - 1)])
 
 
-def _sky_cue(estimate: Estimate) -> dict[str, float]:
-    """The sun test's sky share, for a light's ``cues`` (when it was measured and finite)."""
-    share = estimate.blue_sky_share
-    return {"blue_sky_share": share} if share is not None and math.isfinite(share) else {}
-
-
 def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
     """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
@@ -619,5 +618,5 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         spread = (high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300) if estimate.gain > 1.0 else 1.0
         high = measured + (value - measured) * max(spread, 1.0)
         out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
-                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | _sky_cue(estimate)))
+                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain}))
     return out

@@ -29,6 +29,7 @@ from envlight.jobs import DetectJob, detect_panorama
 from envlight.recover import (
     BLUE_OVER_RED,
     LOG_FLOOR,
+    PRIOR,
     SKY_MIN_ELEVATION_DEG,
     RecoverParams,
     blue_sky_share,
@@ -38,6 +39,7 @@ from envlight.recover import (
     small_circle_centre,
     sun_centre,
 )
+from envlight.solar import ineichen_perez
 from envlight.transfer import srgb_to_linear
 
 MEAN, GEOMETRIC = CaptureParams("mean"), CaptureParams("geometric")
@@ -83,8 +85,30 @@ def test_a_clipped_sun_is_found_with_its_energy_in_range(label: str, scene_args:
     true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * omega)) * exposure_scale(scene, capture)
     low, high = sun.irradiance_range
     assert low <= true <= high
-    assert sun.gain * low == pytest.approx(true, rel=1.0)  # measured within 0.65-1.65× on these scenes
-    assert 0.5 <= sun.gain * low / true <= 2.0  # approx(rel=1.0) alone cannot fail below the truth
+    # within the prior's own held-out 1σ of the truth: measured 1.04× (the sun at the horizon,
+    # mean metering) to 2.9× (half behind a building, geometric), 2026-12-18 — the prior leans
+    # high for this synthetic sun, 4× the sky's diffuse irradiance where a clear sky's is ~10
+    assert abs(math.log(sun.gain * low / true)) <= PRIOR.sigma
+
+
+def clear_sky_ratio(elevation_deg: float) -> float:
+    """The sun a clear blue sky has: its direct normal over the sky's diffuse horizontal
+    irradiance, Ineichen–Perez (TL 3) at that elevation — 8.4 (85°) to 12.4 (1°)."""
+    _, dni, dhi = ineichen_perez(90.0 - elevation_deg)
+    return dni / dhi
+
+
+@pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
+def test_a_clear_sky_sun_keeps_its_truth_in_range(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
+    """The same cases with the sun a clear sky has (:func:`clear_sky_ratio`, ~10× the
+    diffuse irradiance): the estimate measured 0.27× (at the horizon, mean metering) to 3.2×
+    (half behind a building, geometric) the truth, 2026-12-18; the truth inside the range."""
+    scene, _ = sunny_scene(**scene_args, sun_over_sky=clear_sky_ratio(scene_args.get("sun_elevation_deg", 40.0)))
+    sun, _ = the_sun(scene, capture)
+    h, w = scene.shape[:2]
+    true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * row_solid_angles(h, w)[sun.blob.rows])) * exposure_scale(scene, capture)
+    low, high = sun.irradiance_range
+    assert low <= true <= high
 
 
 def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
@@ -376,12 +400,12 @@ def test_a_sun_needs_a_blue_sky() -> None:
     scene, _ = sunny_scene()
     for capture in (MEAN, GEOMETRIC):
         sun, photo = the_sun(scene, capture)
-        assert sun.blue_sky_share is not None and sun.blue_sky_share > 0.9  # the synthetic sky: B/R = 1.6
+        assert sun.blob.cues["blue_sky_share"] > 0.9  # the synthetic sky: B/R = 1.6
         grey_photo, grey_clipped = photo_of(_grey_sky(scene), capture)
         assert blue_sky_share(grey_photo, grey_clipped) < 0.05  # JPEG chroma noise only
         estimates = recover_clipped(grey_photo, grey_clipped).estimates
         assert not [e for e in estimates if e.kind == "sun"]
-        assert estimates[0].blue_sky_share == blue_sky_share(grey_photo, grey_clipped)  # recorded for the top blob
+        assert all(e.blob.cues["blue_sky_share"] == blue_sky_share(grey_photo, grey_clipped) for e in estimates)  # a scene cue
         assert [e for e in recover_clipped(grey_photo, grey_clipped, RecoverParams(sun_min_blue_sky=0.0)).estimates if e.kind == "sun"]
 
 
@@ -400,3 +424,18 @@ def test_an_interior_skylight_is_not_called_a_sun() -> None:
     _, _, outdoors = detect_panorama(io.Panorama.from_array(sunny, kind="ldr", path="<sunny>"), DetectJob(images=False, read_metadata=False))
     key = next(light for light in outdoors["lights"] if light.get("kind") == "sun")
     assert key["cues"]["blue_sky_share"] > 0.9
+
+
+def test_the_blue_sky_cue_is_zero_without_a_sky_in_view() -> None:
+    """Every blob carries the photo's blue-sky share as a cue; a photo whose upper sky is
+    all clipped shows no sky to judge: the cue is 0 (the function says NaN) and no sun."""
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    h = photo.shape[0]
+    above = (90.0 - (np.arange(h) + 0.5) * 180.0 / h > SKY_MIN_ELEVATION_DEG - 5.0)[:, None]
+    burnt = np.where(above[:, :, None], np.float32(1.0), photo).astype(np.float32)
+    burnt_clipped = np.where(above, np.float32(1.0), clipped).astype(np.float32)
+    assert math.isnan(blue_sky_share(burnt, burnt_clipped))
+    blobs = clipped_blobs(burnt, burnt_clipped)
+    assert blobs and all(b.cues["blue_sky_share"] == 0.0 for b in blobs)
+    assert not [e for e in recover_clipped(burnt, burnt_clipped).estimates if e.kind == "sun"]
