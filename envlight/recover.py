@@ -3,8 +3,8 @@
 An LDR photo records every pixel above its clip level at the clip level, so a clipped sun,
 window or lamp holds only a lower bound of its energy. This stage finds the clipped blobs
 (connected areas at the clip level), measures what survives around each one — its size,
-the luminance just outside it and how fast that falls off, its elevation, the scene's level
-and its ground against its sky — and predicts each blob's gain ``g = E_true / E_clipped``
+the luminance just outside it and how fast that falls off, its elevation, the scene's level,
+its ground against its sky and how much of its sky is blue — and predicts each blob's gain ``g = E_true / E_clipped``
 from those cues with a model fitted on the 28 real scenes (its error measured leave one
 scene out, ``benchmarks/clip_prior_fit.py``; constants and provenance in :data:`PRIOR`). The estimated radiance map then goes through detection as usual.
 
@@ -329,7 +329,7 @@ class Prior:
     ``log g`` by :func:`share_to_log_gain`. The first is fitted weighted by energy, the
     second every blob alike; the shipped :data:`PRIOR` is two log-gain models, one on every
     cue and one without ``log_ground_over_sky`` (its coefficient 0), whose mean was the best
-    held out on the judged captures (docs/accuracy.md "One photo").
+    held out (docs/accuracy.md "One photo").
     ``sigma``: the held-out RMS of the log-gain error (the uncertainty)."""
 
     members: tuple[tuple[str, tuple[float, ...]], ...]
