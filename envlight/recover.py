@@ -4,9 +4,11 @@ An LDR photo records every pixel above its clip level at the clip level, so a cl
 window or lamp holds only a lower bound of its energy. This stage finds the clipped blobs
 (connected areas at the clip level), measures what survives around each one — its size,
 the luminance just outside it and how fast that falls off, its elevation, the scene's level,
-its ground against its sky and how much of its sky is blue — and predicts each blob's gain ``g = E_true / E_clipped``
-from those cues with a model fitted on the 28 real scenes (its error measured leave one
-scene out, ``benchmarks/clip_prior_fit.py``; constants and provenance in :data:`PRIOR`). The estimated radiance map then goes through detection as usual.
+its ground against its sky and how much of its sky is blue — and predicts each blob's gain
+``g = E_true / E_clipped`` from those cues with a model fitted on the 28 real scenes (its
+error measured leave one scene out, ``benchmarks/clip_prior_fit.py``; constants and
+provenance in :data:`PRIOR`). The estimated radiance map then goes through detection as
+usual.
 
 Pure functions on the analysis image ``(H, W, 3) float32`` (linear light, clip level 1 for an
 8-bit photo) and its per-pixel clipped fraction ``(H, W)`` in [0, 1].

@@ -439,3 +439,19 @@ def test_the_blue_sky_cue_is_zero_without_a_sky_in_view() -> None:
     blobs = clipped_blobs(burnt, burnt_clipped)
     assert blobs and all(b.cues["blue_sky_share"] == 0.0 for b in blobs)
     assert not [e for e in recover_clipped(burnt, burnt_clipped).estimates if e.kind == "sun"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(-6, 6), st.integers(0, 63))
+def test_blue_sky_share_ignores_exposure_and_heading(seed: int, stops: int, roll: int) -> None:
+    """The share is a ratio of colours over solid angles: the same at any exposure that
+    clips nothing more (whole stops, exact in float) and any heading (a roll of the
+    columns), and always in [0, 1]."""
+    scale = 2.0**stops
+    rng = np.random.default_rng(seed)
+    image = rng.uniform(0.0, 0.5, (32, 64, 3)).astype(np.float32)
+    clipped = (rng.uniform(size=(32, 64)) < 0.2).astype(np.float32)
+    share = blue_sky_share(image, clipped)
+    assert 0.0 <= share <= 1.0
+    assert blue_sky_share(image * np.float32(scale), clipped) == pytest.approx(share, abs=1e-12)
+    assert blue_sky_share(np.roll(image, roll, axis=1), np.roll(clipped, roll, axis=1)) == pytest.approx(share, rel=rtol(np.float64))
