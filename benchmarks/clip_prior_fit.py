@@ -113,11 +113,20 @@ def fitted(data: dict[str, np.ndarray]) -> np.ndarray:
     return np.exp(data["x"][:, FEATURES.index("log_energy_share")]) >= MIN_MEASURED_SHARE
 
 
+#: A log-gain model is fitted with each blob weighted by its share of the scene's true energy
+#: to this power: 0.5 — the best held out of 0, 0.25, 0.5, 1 and 2 on the rigs
+#: (``photo_bench.py --holdout``, every scene's power chosen on the other 27 scenes picked
+#: 0.5 for all 28; docs/accuracy.md "One photo"), where 1 lets a few suns and skies dominate
+#: the fit and 0 lets the many minor blobs. The scores stay energy-weighted.
+WEIGHT_POWER = 0.5
+
+
 def targets(data: dict[str, np.ndarray], target: str) -> tuple[np.ndarray, np.ndarray]:
     """What a prior of ``target`` fits, and its weights: the log gain weighted by the blob's
-    true energy share ("log-gain"), or the logit of that share, every blob alike ("logit-share")."""
+    true energy share to :data:`WEIGHT_POWER` ("log-gain"), or the logit of that share, every
+    blob alike ("logit-share")."""
     if target == "log-gain":
-        return data["y"], data["weight"]
+        return data["y"], data["weight"] ** WEIGHT_POWER
     share = np.clip(data["weight"], 1e-6, 1.0 - 1e-6)
     return np.log(share / (1.0 - share)), np.ones_like(share)
 

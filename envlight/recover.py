@@ -328,8 +328,8 @@ class Prior:
     :data:`FEATURES`, ``z = β₀ + Σ βᵢ cueᵢ``, one per ``members`` entry ``(target,
     coefficients)``, ``target`` in :data:`PRIOR_TARGETS`: "log-gain", ``z = log g``;
     "logit-share", ``z`` the logit of the blob's share of the scene's true energy, whence
-    ``log g`` by :func:`share_to_log_gain`. The first is fitted weighted by energy, the
-    second every blob alike; the shipped :data:`PRIOR` is two log-gain models, one on every
+    ``log g`` by :func:`share_to_log_gain`. The first is fitted weighted by the square root
+    of the blob's energy share, the second every blob alike; the shipped :data:`PRIOR` is two log-gain models, one on every
     cue and one without ``log_ground_over_sky`` (its coefficient 0), whose mean was the best
     held out (docs/accuracy.md "One photo").
     ``sigma``: the held-out RMS of the log-gain error (the uncertainty)."""
@@ -342,14 +342,15 @@ class Prior:
 #: Shipped prior. Provenance: ``benchmarks/clip_prior_fit.py`` on the 28 real scenes
 #: (fixtures/corpus + ../shared/corpus-train) × the 8 captures of envlight.capture.CAPTURES:
 #: least squares over the blobs holding ≥ :data:`MIN_MEASURED_SHARE` of their photo's
-#: measured energy (those it is applied to), each weighted by its share of the scene's true
-#: energy, the two members with and without ``log_ground_over_sky`` (``--target
-#: log-gain-pair``); ``sigma``: the leave-one-scene-out RMS log error of their mean on the
-#: blobs holding ≥ 1 % of it.
+#: measured energy (those it is applied to), each weighted by the square root of its share
+#: of the scene's true energy (``clip_prior_fit.WEIGHT_POWER``), the two members with and
+#: without ``log_ground_over_sky`` (``--target log-gain-pair``); ``sigma``: the
+#: leave-one-scene-out RMS log error of their mean on the blobs holding ≥ 1 % of it,
+#: energy-weighted.
 PRIOR = Prior(
-    members=(("log-gain", (-0.08763, 0.4654, -0.1491, -0.1526, 0.1881, 0.6918, -0.7788, -0.5795, 0.4607, 1.095)),
-             ("log-gain", (0.1677, 0.003097, -0.5393, 0.06069, 0.07418, 0.9531, -0.6935, -0.2091, 0.0, 1.141))),
-    sigma=1.31,
+    members=(("log-gain", (1.563, -0.4576, -0.6859, -0.1952, 0.4263, 1.568, -0.7031, 0.3907, 0.3546, 1.721)),
+             ("log-gain", (2.965, -1.218, -0.9421, -0.1256, 0.4096, 2.19, -0.6459, 1.123, 0.0, 1.828))),
+    sigma=1.47,
     provenance="benchmarks/clip_prior_fit.py --target log-gain-pair, 28 scenes x 8 captures, leave-one-scene-out sigma",
 )
 

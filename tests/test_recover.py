@@ -85,8 +85,8 @@ def test_a_clipped_sun_is_found_with_its_energy_in_range(label: str, scene_args:
     true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * omega)) * exposure_scale(scene, capture)
     low, high = sun.irradiance_range
     assert low <= true <= high
-    # within the prior's own held-out 1σ of the truth: measured 1.04× (the sun at the horizon,
-    # mean metering) to 2.9× (half behind a building, geometric), 2026-12-18 — the prior leans
+    # within the prior's own held-out 1σ of the truth: measured 0.73× (near the zenith, mean
+    # metering) to 2.5× (half behind a building, geometric), 2026-12-18 — the prior leans
     # high for this synthetic sun, 4× the sky's diffuse irradiance where a clear sky's is ~10
     assert abs(math.log(sun.gain * low / true)) <= PRIOR.sigma
 
@@ -101,7 +101,7 @@ def clear_sky_ratio(elevation_deg: float) -> float:
 @pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
 def test_a_clear_sky_sun_keeps_its_truth_in_range(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
     """The same cases with the sun a clear sky has (:func:`clear_sky_ratio`, ~10× the
-    diffuse irradiance): the estimate measured 0.27× (at the horizon, mean metering) to 3.2×
+    diffuse irradiance): the estimate measured 0.18× (at the horizon, mean metering) to 2.3×
     (half behind a building, geometric) the truth, 2026-12-18; the truth inside the range."""
     scene, _ = sunny_scene(**scene_args, sun_over_sky=clear_sky_ratio(scene_args.get("sun_elevation_deg", 40.0)))
     sun, _ = the_sun(scene, capture)
@@ -396,7 +396,7 @@ def test_blue_sky_share_reads_the_upper_sky_only() -> None:
 
 def test_a_sun_needs_a_blue_sky() -> None:
     """The sunny scene with its sky turned grey keeps every other cue of a sun (the same
-    luminance everywhere) but is not called one; without the sky test it is."""
+    luminance everywhere) but is not called one."""
     scene, _ = sunny_scene()
     for capture in (MEAN, GEOMETRIC):
         sun, photo = the_sun(scene, capture)
@@ -406,7 +406,12 @@ def test_a_sun_needs_a_blue_sky() -> None:
         estimates = recover_clipped(grey_photo, grey_clipped).estimates
         assert not [e for e in estimates if e.kind == "sun"]
         assert all(e.blob.cues["blue_sky_share"] == blue_sky_share(grey_photo, grey_clipped) for e in estimates)  # a scene cue
-        assert [e for e in recover_clipped(grey_photo, grey_clipped, RecoverParams(sun_min_blue_sky=0.0)).estimates if e.kind == "sun"]
+        # the blob at the sun keeps a sun's shape and surroundings; only its sky fails
+        params = RecoverParams()
+        at_sun = min(estimates, key=lambda e: float(angular_distance_deg(np.asarray(e.blob.direction), np.asarray(sun.blob.direction))))
+        cues = at_sun.blob.cues
+        assert math.exp(cues["log_ring1"]) >= params.sun_min_ring and cues["log_falloff"] >= params.sun_min_falloff
+        assert at_sun.blob.elevation_deg >= params.sun_min_elevation_deg and cues["blue_sky_share"] < params.sun_min_blue_sky
 
 
 def test_an_interior_skylight_is_not_called_a_sun() -> None:
