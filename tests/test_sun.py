@@ -369,7 +369,7 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    # measured 0.1177 without and 0.1180 with metadata, in-sample (clipped measure alone: 0.40;
+    # measured 0.1165 without and 0.1166 with metadata, in-sample (clipped measure alone: 0.40;
     # with the prior before the blue-sky cue 0.147 and 0.139): the combination costs nothing
     assert without < 0.2 and with_metadata < 0.2
     assert with_metadata <= without + 0.005
