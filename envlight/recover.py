@@ -383,6 +383,11 @@ class RecoverParams:
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
+    sun_sky_weight: a recognised sun's log gain is ``(1 − w) log g + w log g_clear``, ``w``
+        this, ``g_clear`` its clear-sky gain (:func:`clear_sky_gain`; the two estimates of
+        one sun combined in log space, as :func:`envlight.sun.cross_check` does with place
+        and time); 0: the prior alone.
+    sun_linke_turbidity: the Linke turbidity of that clear sky (2 very clear, 3 typical).
     sun_disc_radius_deg: the share of a sun's excess put into its disc is
         ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
         compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
@@ -400,6 +405,8 @@ class RecoverParams:
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
     sun_min_blue_sky: float = 0.4
+    sun_sky_weight: float = 0.5
+    sun_linke_turbidity: float = 3.0
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -417,6 +424,8 @@ class RecoverParams:
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
+        check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
+        check_range("sun_linke_turbidity", self.sun_linke_turbidity, 1.0, 10.0)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
             raise ParameterError(f"work_width={self.work_width!r} must be an integer >= 16")
@@ -430,12 +439,16 @@ class RecoverParams:
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
     ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution (the
-    cues it used are ``blob.cues``)."""
+    cues it used are ``blob.cues``); for a sun whose gain combines the clear sky's,
+    ``prior_gain`` (the prior's alone) and ``clear_sky_gain`` (:func:`clear_sky_gain`), else
+    None."""
 
     blob: Blob
     kind: str
     gain: float
     irradiance_range: tuple[float, float]
+    prior_gain: float | None = None
+    clear_sky_gain: float | None = None
 
 
 @dataclass(frozen=True)
@@ -477,7 +490,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     columns, the resolution the prior was fitted at) gets the gain
     ``g = clip(exp(log g − shrink), 1, max_gain)`` of the prior (:func:`predicted_log_gain`).
     A blob's pixels (at full resolution) become ``L (1 + (g − 1) f)``, ``f`` their clipped
-    fraction — except a recognised sun (see :class:`RecoverParams`): the share
+    fraction — except a recognised sun (see :class:`RecoverParams`), whose gain also takes
+    its clear-sky value (:func:`_sun_gain`, :func:`clear_sky_gain`): the share
     ``s = min(1, (sun_disc_radius_deg / r)²)`` of its excess energy ``(g − 1) E_clip`` goes,
     in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
     spread over the blob as above. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
@@ -515,6 +529,9 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
             and b.cues["blue_sky_share"] >= params.sun_min_blue_sky):
         sun_index = top
+    prior_gain, clear = gains[top], None
+    if sun_index is not None:
+        gains[top], clear = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -529,8 +546,49 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
-        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain))))
+        sky = clear if i == sun_index else None
+        estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
+                                  prior_gain=prior_gain if sky is not None else None, clear_sky_gain=sky))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
+
+
+def clear_sky_gain(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0,
+                   valid: np.ndarray | None = None) -> float | None:
+    """The gain of a clipped sun under a clear sky: ``g_clear = 1 + (DNI/DHI)(z) · E_sky,h /
+    E_clip`` — the Ineichen & Perez 2002 clear sky's direct normal over diffuse horizontal
+    irradiance at the zenith angle ``z`` of the blob's sun centre (:func:`sun_centre`,
+    elevation floored at 0.5°; :func:`envlight.solar.ineichen_perez`, TL
+    ``linke_turbidity``) times the photo's measured sky diffuse horizontal luminance
+    irradiance outside the blob (:func:`envlight.solar.sky_horizontal_irradiance`), over
+    the blob's clipped measure ``E_clip`` (``measured``, luminance, same units). Haze and
+    cloud only lower the direct beam, so it is an upper estimate. Domain: ``image``
+    ``(H, W, 3)`` linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: ≥ 1, or None
+    when the sky or the measure is not positive (nothing to scale)."""
+    from envlight.solar import ineichen_perez, sky_horizontal_irradiance
+
+    exclude = np.zeros(image.shape[:2], dtype=bool)
+    exclude[blob.rows, blob.cols] = True
+    sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709)) if image.size else 0.0
+    elevation = math.degrees(math.asin(min(max(float(sun_centre(blob)[1]), -1.0), 1.0)))
+    _, dni, dhi = ineichen_perez(90.0 - max(elevation, 0.5), linke_turbidity=linke_turbidity)
+    if not (dhi > 0.0 and sky > 0.0 and measured > 0.0 and math.isfinite(sky)):
+        return None
+    return 1.0 + dni / dhi * sky / measured
+
+
+def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, params: RecoverParams,
+              valid: np.ndarray | None) -> tuple[float, float | None]:
+    """A recognised sun's gain — the prior's ``gain`` and its :func:`clear_sky_gain`
+    combined in log space with weight ``sun_sky_weight``, within ``[1, max_gain]`` — and the
+    clear-sky gain (None, and the prior's gain kept, when the weight is 0 or the clear sky
+    has nothing to scale)."""
+    if params.sun_sky_weight <= 0.0:
+        return gain, None
+    clear = clear_sky_gain(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, valid=valid)
+    if clear is None:
+        return gain, None
+    log_gain = (1.0 - params.sun_sky_weight) * math.log(gain) + params.sun_sky_weight * math.log(clear)
+    return min(max(math.exp(log_gain), 1.0), params.max_gain), clear
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -585,12 +643,20 @@ def _core_disc(direction: tuple[float, float, float], radius_deg: float, height:
     return np.array([min(int(v), height - 1)]), np.array([min(int(u), width - 1)])
 
 
+def _sky_gains(estimate: Estimate) -> dict[str, float]:
+    """A sun's ``prior_gain`` and ``clear_sky_gain`` for its light's ``cues`` (when combined)."""
+    if estimate.clear_sky_gain is None or estimate.prior_gain is None:
+        return {}
+    return {"prior_gain": estimate.prior_gain, "clear_sky_gain": estimate.clear_sky_gain}
+
+
 def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
     """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
     in luminance (low: ``Σ Y Ω`` of the photo's own pixels, the clipped measure — for a sun's
     light, its whole blob's, at most the estimate; high: low plus the added energy scaled to
-    the estimate's upper bound), the dominant estimate's ``cues`` (its gain among them) and
+    the estimate's upper bound), the dominant estimate's ``cues`` (its gain among them, and
+    a sun's ``prior_gain`` and ``clear_sky_gain`` when they were combined) and
     ``kind`` "sun" for a recognised sun's light; a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
     ``luma``: ``(H, W)`` luminance of the image before and after the estimate."""
@@ -621,5 +687,5 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         spread = (high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300) if estimate.gain > 1.0 else 1.0
         high = measured + (value - measured) * max(spread, 1.0)
         out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
-                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain}))
+                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | _sky_gains(estimate)))
     return out

@@ -1,6 +1,8 @@
 """The sun from place and time alone: where it is (solar position) and how bright a clear
-sky makes it (Ineichen–Perez). No image is involved; :mod:`envlight.sun` matches the
-position to a detected light and scales the clear-sky ratio by the sky it sees.
+sky makes it (Ineichen–Perez); and the one image measure that ratio is scaled by, the sky's
+diffuse horizontal irradiance (:func:`sky_horizontal_irradiance`). :mod:`envlight.sun`
+matches the position to a detected light; :mod:`envlight.recover` uses the clear-sky ratio
+at a recognised sun's own elevation when there is no place and time.
 
 Solar position
 --------------
@@ -34,7 +36,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 
+import numpy as np
+
 from envlight.errors import ParameterError, check_choice
+from envlight.frame import row_elevations, row_solid_angles
 
 #: Standard atmosphere used for refraction when nothing is known (SPA's defaults are
 #: 1010 hPa / 10 °C as well).
@@ -247,3 +252,24 @@ def ineichen_perez(zenith_deg: float, *, altitude_m: float = 0.0, linke_turbidit
     bnci_2 = ghi * min(max((1.0 - (0.1 - 0.2 * math.exp(-tl)) / (0.1 + 0.882 / fh1)) / cos_z, 0.0), 1e20)
     dni = min(bnci, bnci_2)
     return ghi, dni, max(ghi - dni * cos_z, 0.0)
+
+
+def sky_horizontal_irradiance(image: np.ndarray, exclude: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """Diffuse horizontal irradiance of the sky in a panorama, RGB:
+    ``E_h = Σ_{θ>0} L Ω max(0, sin θ)`` over upper-hemisphere pixels not in ``exclude``
+    (the sun's region) and known (``valid``); unknown upper-hemisphere pixels count at the
+    solid-angle mean radiance of the known sky pixels (a partial panorama's missing sky is
+    neither dark nor bright). ``image`` (H, W, 3) linear; returns (3,) float64."""
+    h, w = image.shape[:2]
+    sin_el = np.maximum(np.sin(row_elevations(h)), 0.0)
+    omega = row_solid_angles(h, w)
+    known = ~np.asarray(exclude, dtype=bool) if valid is None else (~np.asarray(exclude, dtype=bool)) & np.asarray(valid, dtype=bool)
+    cosine = (omega * sin_el)[:, None] * known
+    total = np.einsum("hwc,hw->c", image.astype(np.float64), cosine)
+    if valid is not None:
+        unknown = (omega * sin_el)[:, None] * ~np.asarray(valid, dtype=bool)
+        area = float(np.sum((omega * (sin_el > 0))[:, None] * known))
+        if area > 0.0 and unknown.any():
+            mean = np.einsum("hwc,hw->c", image.astype(np.float64), (omega * (sin_el > 0))[:, None] * known) / area
+            total = total + mean * float(np.sum(unknown))
+    return total

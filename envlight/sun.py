@@ -33,11 +33,9 @@ from envlight.frame import (
     direction_grid,
     direction_to_azimuth_elevation,
     direction_to_pixel,
-    row_elevations,
-    row_solid_angles,
 )
 from envlight.rig import light_to_dict, round_sig
-from envlight.solar import METHODS, SolarPosition, ineichen_perez, solar_position
+from envlight.solar import METHODS, SolarPosition, ineichen_perez, sky_horizontal_irradiance, solar_position
 
 # --------------------------------------------------------------------------- orientation
 
@@ -62,30 +60,6 @@ def panorama_direction(position: SolarPosition, heading_deg: float) -> np.ndarra
     (wrapped to [-180, 180)), elevation the apparent elevation."""
     phi = (position.azimuth_deg - heading_deg + 180.0) % 360.0 - 180.0
     return azimuth_elevation_to_direction(math.radians(phi), math.radians(position.elevation_deg))
-
-
-# --------------------------------------------------------------------------- the sky seen
-
-
-def sky_horizontal_irradiance(image: np.ndarray, exclude: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
-    """Diffuse horizontal irradiance of the sky in a panorama, RGB:
-    ``E_h = Σ_{θ>0} L Ω max(0, sin θ)`` over upper-hemisphere pixels not in ``exclude``
-    (the sun's region) and known (``valid``); unknown upper-hemisphere pixels count at the
-    solid-angle mean radiance of the known sky pixels (a partial panorama's missing sky is
-    neither dark nor bright). ``image`` (H, W, 3) linear; returns (3,) float64."""
-    h, w = image.shape[:2]
-    sin_el = np.maximum(np.sin(row_elevations(h)), 0.0)
-    omega = row_solid_angles(h, w)
-    known = ~np.asarray(exclude, dtype=bool) if valid is None else (~np.asarray(exclude, dtype=bool)) & np.asarray(valid, dtype=bool)
-    cosine = (omega * sin_el)[:, None] * known
-    total = np.einsum("hwc,hw->c", image.astype(np.float64), cosine)
-    if valid is not None:
-        unknown = (omega * sin_el)[:, None] * ~np.asarray(valid, dtype=bool)
-        area = float(np.sum((omega * (sin_el > 0))[:, None] * known))
-        if area > 0.0 and unknown.any():
-            mean = np.einsum("hwc,hw->c", image.astype(np.float64), (omega * (sin_el > 0))[:, None] * known) / area
-            total = total + mean * float(np.sum(unknown))
-    return total
 
 
 def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0,
@@ -252,7 +226,10 @@ def apply_sun(
        (``irradiance_source: "sky-model"``; :func:`sky_model_irradiance`, :func:`_sun_energy`).
        A sun the clipped-light estimate already gave energy to (``irradiance_source:
        "estimated"``) takes ``sqrt(E_estimate · E_sky)`` instead, cross-checked
-       (:func:`cross_check`).
+       (:func:`cross_check`) — ``E_estimate`` its prior's part: an estimate that already
+       combined a clear sky at the image's own sun elevation (its ``cues`` carry
+       ``prior_gain``) is scaled by ``prior_gain / gain`` first, so the clear sky enters
+       once, at the sun's true position.
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
     ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``
@@ -382,6 +359,11 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
         return {}, {}
     sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
     prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
+    cues = getattr(sun, "cues", None) or {}
+    if prior is not None and "prior_gain" in cues and cues.get("gain", 0.0) > 0.0:
+        # the image's estimate already holds a clear sky at the image's elevation: the prior's
+        # part alone is combined with the clear sky at the sun's true position below
+        prior *= cues["prior_gain"] / cues["gain"]
     lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
     energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)), altitude_m=altitude_m,
                                                    linke_turbidity=params.linke_turbidity, estimate=params.estimate)

@@ -460,3 +460,42 @@ def test_blue_sky_share_ignores_exposure_and_heading(seed: int, stops: int, roll
     assert 0.0 <= share <= 1.0
     assert blue_sky_share(image * np.float32(scale), clipped) == pytest.approx(share, abs=1e-12)
     assert blue_sky_share(np.roll(image, roll, axis=1), np.roll(clipped, roll, axis=1)) == pytest.approx(share, rel=rtol(np.float64))
+
+
+def test_clear_sky_gain_scales_the_sky_by_the_clear_sky_ratio() -> None:
+    """``g = 1 + (DNI/DHI)(z) · E_sky,h / E_clip``: under a uniform sky of radiance 1 the
+    diffuse horizontal irradiance is π (∫ cos θ dω over the hemisphere) less the blob's
+    part; the ratio is Ineichen–Perez's at the blob's elevation."""
+    from envlight.recover import clear_sky_gain
+    from envlight.solar import ineichen_perez
+
+    h, w = 128, 256
+    sky = np.where((np.arange(h) < h // 2)[:, None, None], np.float32(1.0), np.float32(0.0)) * np.ones((h, w, 3), np.float32)
+    clipped = np.zeros((h, w), np.float32)
+    clipped[20:23, 100:103] = 1.0  # a small clipped blob at about 55° elevation
+    (blob,) = clipped_blobs(sky, clipped, min_share=0.0)
+    measured = 0.01
+    gain = clear_sky_gain(sky, blob, measured)
+    elevation = math.degrees(math.asin(sun_centre(blob)[1]))
+    _, dni, dhi = ineichen_perez(90.0 - elevation)
+    assert gain == pytest.approx(1.0 + dni / dhi * math.pi / measured, rel=1e-2)  # the blob's 9 pixels: < 1 % of π
+    assert clear_sky_gain(sky, blob, 0.0) is None
+    assert clear_sky_gain(np.zeros_like(sky), blob, measured) is None  # no sky to scale
+    holes = sky.copy()
+    holes[5, 5] = np.nan
+    assert clear_sky_gain(holes, blob, measured) is None  # a non-finite sky says nothing
+    assert clear_sky_gain(sky, blob, measured, linke_turbidity=6.0) < gain  # haze lowers the direct beam
+
+
+def test_a_sun_combines_the_prior_and_the_clear_sky_in_log_space() -> None:
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    (sun,) = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
+    assert sun.prior_gain is not None and sun.clear_sky_gain is not None
+    assert sun.gain == pytest.approx(math.sqrt(sun.prior_gain * sun.clear_sky_gain), rel=rtol(np.float64))
+    (alone,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_sky_weight=0.0)).estimates if e.kind == "sun"]
+    assert alone.prior_gain is None and alone.clear_sky_gain is None and alone.gain == pytest.approx(sun.prior_gain, rel=rtol(np.float64))
+    assert all(e.prior_gain is None and e.clear_sky_gain is None for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
+    key = next(light for light in detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]["lights"] if light.get("kind") == "sun")
+    assert key["cues"]["prior_gain"] == pytest.approx(sun.prior_gain, rel=1e-3) and key["cues"]["clear_sky_gain"] == pytest.approx(sun.clear_sky_gain, rel=1e-3)

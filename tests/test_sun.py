@@ -17,7 +17,7 @@ from test_metadata import gpano_xmp, write_jpeg
 
 from envlight.detect import Light
 from envlight.errors import ParameterError
-from envlight.frame import angular_distance_deg, azimuth_elevation_to_direction
+from envlight.frame import LUMA_REC709, angular_distance_deg, azimuth_elevation_to_direction
 from envlight.jobs import DetectJob, detect_file
 from envlight.solar import (
     METHODS,
@@ -376,6 +376,11 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     check = tagged["sun"]["cross_check"]
     low, high = check["prior_range"]
     assert low <= check["prior_irradiance"] <= high and check["sky_model_irradiance"] > 0
+    # the image's estimate already held a clear sky at its own elevation: only the prior's
+    # part is combined with the clear sky at the true position (the clear sky enters once)
+    cues = sun["cues"]
+    before = float(np.dot(tagged["sun"]["irradiance_measured"], LUMA_REC709))
+    assert check["prior_irradiance"] == pytest.approx(before * cues["prior_gain"] / cues["gain"], rel=1e-3)
     assert check["agree"] == (low <= check["sky_model_irradiance"] <= high)
     assert tagged["lights"][tagged["sun"]["light_index"]]["irradiance_source"] == "sky-model"
 
