@@ -216,7 +216,8 @@ def test_nan_recover_never_crashes_or_makes_non_finite_pixels(values: tuple[floa
 def test_bad_parameters_name_themselves() -> None:
     from envlight.errors import ParameterError
 
-    for bad in ({"method": "magic"}, {"max_gain": 0.5}, {"shrink": -1.0}, {"sun_core_deg": 0.0}, {"range_sigmas": math.nan}):
+    for bad in ({"method": "magic"}, {"max_gain": 0.5}, {"shrink": -1.0}, {"sun_core_deg": 0.0}, {"range_sigmas": math.nan},
+                {"sun_min_blue_sky": 1.5}, {"sun_sky_weight": -0.1}, {"sun_sky_weight": math.nan}, {"sun_linke_turbidity": 0.5}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             RecoverParams(**bad)  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="recover"):
