@@ -25,7 +25,9 @@ Methods:
 Without ``--holdout`` the figures are in-sample: the shipped prior was fitted on these 28
 scenes. With ``--holdout BLOBS`` each scene is detected with the prior refitted on the
 other 27 scenes' blobs; the rest of the design (which cues, the pair of models, the sun
-test's thresholds, the disc share) was chosen on these scenes and stays in-sample.
+test's thresholds with its blue sky, the disc share, the clear-sky step) was chosen on these
+scenes and stays in-sample — except the fit's weight power, picked for every scene on the
+other 27 (clip_prior_fit.WEIGHT_POWER).
 
 Prints, per capture, the median (and mean) over scenes of each method's error, the number of
 sun scenes (:data:`SUN_SCENES` whose HDR has a dominant compact source, so a key light can

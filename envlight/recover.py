@@ -568,7 +568,7 @@ def clear_sky_gain(image: np.ndarray, blob: Blob, measured: float, *, linke_turb
 
     exclude = np.zeros(image.shape[:2], dtype=bool)
     exclude[blob.rows, blob.cols] = True
-    sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709)) if image.size else 0.0
+    sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709))
     elevation = math.degrees(math.asin(min(max(float(sun_centre(blob)[1]), -1.0), 1.0)))
     _, dni, dhi = ineichen_perez(90.0 - max(elevation, 0.5), linke_turbidity=linke_turbidity)
     if not (dhi > 0.0 and sky > 0.0 and measured > 0.0 and math.isfinite(sky)):
