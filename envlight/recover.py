@@ -34,6 +34,7 @@ from envlight.frame import (
     row_elevations,
     row_solid_angles,
 )
+from envlight.solar import clear_sky_direct, sky_horizontal_irradiance
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -554,26 +555,22 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
 
 def clear_sky_gain(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0,
                    valid: np.ndarray | None = None) -> float | None:
-    """The gain of a clipped sun under a clear sky: ``g_clear = 1 + (DNI/DHI)(z) · E_sky,h /
-    E_clip`` — the Ineichen & Perez 2002 clear sky's direct normal over diffuse horizontal
-    irradiance at the zenith angle ``z`` of the blob's sun centre (:func:`sun_centre`,
-    elevation floored at 0.5°; :func:`envlight.solar.ineichen_perez`, TL
-    ``linke_turbidity``) times the photo's measured sky diffuse horizontal luminance
-    irradiance outside the blob (:func:`envlight.solar.sky_horizontal_irradiance`), over
-    the blob's clipped measure ``E_clip`` (``measured``, luminance, same units). Haze and
-    cloud only lower the direct beam, so it is an upper estimate. Domain: ``image``
+    """The gain of a clipped sun's blob under a clear sky: ``g_clear = 1 + E_clear / E_clip``,
+    the blob holding its clipped measure ``E_clip`` (``measured``, luminance) plus the sun's
+    clear-sky irradiance ``E_clear = (DNI/DHI)(z) · E_sky,h``
+    (:func:`envlight.solar.clear_sky_direct`, Ineichen & Perez 2002, TL ``linke_turbidity``)
+    at the zenith angle ``z`` of the blob's sun centre (:func:`sun_centre`, elevation floored
+    at 0.5°), ``E_sky,h`` the photo's sky diffuse horizontal luminance irradiance outside the
+    blob (:func:`envlight.solar.sky_horizontal_irradiance`). Haze and cloud only lower the
+    direct beam, so it is an upper estimate. Domain: ``image``
     ``(H, W, 3)`` linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: ≥ 1, or None
     when the sky or the measure is not positive (nothing to scale)."""
-    from envlight.solar import ineichen_perez, sky_horizontal_irradiance
-
     exclude = np.zeros(image.shape[:2], dtype=bool)
     exclude[blob.rows, blob.cols] = True
     sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709))
     elevation = math.degrees(math.asin(min(max(float(sun_centre(blob)[1]), -1.0), 1.0)))
-    _, dni, dhi = ineichen_perez(90.0 - max(elevation, 0.5), linke_turbidity=linke_turbidity)
-    if not (dhi > 0.0 and sky > 0.0 and measured > 0.0 and math.isfinite(sky)):
-        return None
-    return 1.0 + dni / dhi * sky / measured
+    clear, _, _ = clear_sky_direct(90.0 - max(elevation, 0.5), sky, linke_turbidity=linke_turbidity)
+    return None if clear is None or not measured > 0.0 else 1.0 + clear / measured
 
 
 def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, params: RecoverParams,

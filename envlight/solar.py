@@ -2,7 +2,8 @@
 sky makes it (Ineichen–Perez); and the one image measure that ratio is scaled by, the sky's
 diffuse horizontal irradiance (:func:`sky_horizontal_irradiance`). :mod:`envlight.sun`
 matches the position to a detected light; :mod:`envlight.recover` uses the clear-sky ratio
-at a recognised sun's own elevation when there is no place and time.
+at a recognised sun's own elevation when there is no place and time. Both take the sun's
+clear-sky irradiance from :func:`clear_sky_direct`.
 
 Solar position
 --------------
@@ -273,3 +274,17 @@ def sky_horizontal_irradiance(image: np.ndarray, exclude: np.ndarray, valid: np.
             mean = np.einsum("hwc,hw->c", image.astype(np.float64), (omega * (sin_el > 0))[:, None] * known) / area
             total = total + mean * float(np.sum(unknown))
     return total
+
+
+def clear_sky_direct(zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0, linke_turbidity: float = 3.0) -> tuple[float | None, float, float]:
+    """The clear-sky sun's direct normal irradiance in the image's units,
+    ``E_clear = (DNI/DHI)(z) · E_sky,h``: the Ineichen & Perez 2002 direct-normal over
+    diffuse-horizontal ratio at zenith angle ``z`` (:func:`ineichen_perez`; haze and cloud
+    only lower it) times the sky's measured diffuse horizontal luminance irradiance ``sky_y``
+    (:func:`sky_horizontal_irradiance`). Domain: zenith in degrees, ``sky_y`` ≥ 0, altitude in
+    m, TL ≥ 1. Returns ``(E_clear, DNI, DHI)``, ``E_clear`` None when DHI or ``sky_y`` is not
+    positive (no ratio to scale)."""
+    _, dni, dhi = ineichen_perez(zenith_deg, altitude_m=altitude_m, linke_turbidity=linke_turbidity)
+    if not (dhi > 0.0 and sky_y > 0.0 and math.isfinite(sky_y)):
+        return None, dni, dhi
+    return dni / dhi * sky_y, dni, dhi

@@ -35,7 +35,7 @@ from envlight.frame import (
     direction_to_pixel,
 )
 from envlight.rig import light_to_dict, round_sig
-from envlight.solar import METHODS, SolarPosition, ineichen_perez, sky_horizontal_irradiance, solar_position
+from envlight.solar import METHODS, SolarPosition, clear_sky_direct, sky_horizontal_irradiance, solar_position
 
 # --------------------------------------------------------------------------- orientation
 
@@ -66,15 +66,14 @@ def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altit
                          linke_turbidity: float = 3.0, estimate: str = "geometric-mean") -> tuple[float | None, float | None, float, float]:
     """A clipped sun's irradiance from its two bounds (step 3 of :func:`apply_sun`): the
     clipped measurement ``lower`` and the clear-sky value ``E_clear = (DNI/DHI)(z) · E_sky,h``
-    (Ineichen & Perez 2002, :func:`ineichen_perez`, times the sky's measured diffuse
-    horizontal luminance irradiance ``sky_y``). ``estimate`` "geometric-mean":
+    (:func:`envlight.solar.clear_sky_direct`: Ineichen & Perez 2002 times the sky's measured
+    diffuse horizontal luminance irradiance ``sky_y``). ``estimate`` "geometric-mean":
     ``sqrt(lower · E_clear)``; "clear-sky": ``E_clear``. Domain: ``lower``, ``sky_y`` ≥ 0 in
     the panorama's units, zenith in degrees. Returns ``(estimate, E_clear, DNI, DHI)``; the
     first two None when DHI or ``sky_y`` is 0 (no clear-sky ratio to scale)."""
-    _, dni, dhi = ineichen_perez(zenith_deg, altitude_m=altitude_m, linke_turbidity=linke_turbidity)
-    if not (dhi > 0.0 and sky_y > 0.0):
+    upper, dni, dhi = clear_sky_direct(zenith_deg, sky_y, altitude_m=altitude_m, linke_turbidity=linke_turbidity)
+    if upper is None:
         return None, None, dni, dhi
-    upper = dni / dhi * sky_y
     return (math.sqrt(max(lower, 0.0) * upper) if estimate == "geometric-mean" else upper), upper, dni, dhi
 
 
@@ -226,10 +225,9 @@ def apply_sun(
        (``irradiance_source: "sky-model"``; :func:`sky_model_irradiance`, :func:`_sun_energy`).
        A sun the clipped-light estimate already gave energy to (``irradiance_source:
        "estimated"``) takes ``sqrt(E_estimate · E_sky)`` instead, cross-checked
-       (:func:`cross_check`) — ``E_estimate`` its prior's part: an estimate that already
-       combined a clear sky at the image's own sun elevation (its ``cues`` carry
-       ``prior_gain``) is scaled by ``prior_gain / gain`` first, so the clear sky enters
-       once, at the sun's true position.
+       (:func:`cross_check`); with place and time the estimate holds no clear sky of its
+       own (:func:`envlight.jobs.photo.detect_photo` turns the estimate's clear-sky step
+       off), so the clear sky enters once, at the sun's true position.
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
     ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``
@@ -359,11 +357,6 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
         return {}, {}
     sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
     prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
-    cues = getattr(sun, "cues", None) or {}
-    if prior is not None and "prior_gain" in cues and cues.get("gain", 0.0) > 0.0:
-        # the image's estimate already holds a clear sky at the image's elevation: the prior's
-        # part alone is combined with the clear sky at the sun's true position below
-        prior *= cues["prior_gain"] / cues["gain"]
     lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
     energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)), altitude_m=altitude_m,
                                                    linke_turbidity=params.linke_turbidity, estimate=params.estimate)

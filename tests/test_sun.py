@@ -369,18 +369,21 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    # measured 0.1165 without and 0.1166 with metadata, in-sample (clipped measure alone: 0.40;
-    # with the prior before the blue-sky cue 0.147 and 0.139): the combination costs nothing
+    # measured 0.1168 without and 0.1167 with metadata (256 normals, the shipped prior, so
+    # in-sample; clipped measure alone: 0.40; with the prior before the blue-sky cue 0.147
+    # and 0.139): the combination costs nothing
     assert without < 0.2 and with_metadata < 0.2
     assert with_metadata <= without + 0.005
     check = tagged["sun"]["cross_check"]
     low, high = check["prior_range"]
     assert low <= check["prior_irradiance"] <= high and check["sky_model_irradiance"] > 0
-    # the image's estimate already held a clear sky at its own elevation: only the prior's
-    # part is combined with the clear sky at the true position (the clear sky enters once)
-    cues = sun["cues"]
+    # with place and time the image's estimate takes no clear sky of its own (no light's cues
+    # carry one): the sun step's, at the true position, is the only one, combined with the
+    # estimate the light carried before it
+    assert not any("clear_sky_gain" in light.get("cues", {}) for light in tagged["lights"])
     before = float(np.dot(tagged["sun"]["irradiance_measured"], LUMA_REC709))
-    assert check["prior_irradiance"] == pytest.approx(before * cues["prior_gain"] / cues["gain"], rel=1e-3)
+    assert check["prior_irradiance"] == pytest.approx(before, rel=1e-3)
+    assert check["irradiance"] == pytest.approx(math.sqrt(check["prior_irradiance"] * check["sky_model_irradiance"]), rel=1e-3)
     assert check["agree"] == (low <= check["sky_model_irradiance"] <= high)
     assert tagged["lights"][tagged["sun"]["light_index"]]["irradiance_source"] == "sky-model"
 

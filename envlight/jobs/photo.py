@@ -134,14 +134,16 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
                  score: Callable[[np.ndarray], Future[Scorer]] | None = None) -> Detection:
     """Detection with the photo-sphere steps of docs/sun.md: a partial panorama is placed in
     its full canvas with an unknown-area mask, ``--yaw`` rolls whole columns, an LDR photo's
-    clipped lights get their estimated energy (:func:`envlight.detect.recover_for_detect`),
-    and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
+    clipped lights get their estimated energy (:func:`envlight.detect.recover_for_detect`;
+    with place and time without its clear-sky step, which the sun step then takes at the
+    sun's true position), and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
     sun's energy and adds the sun and orientation blocks. ``score``: if given, starts the
     adaptive step's truth of the radiance detection measures (once the canvas, the yaw and the
     estimate have made it) beside detection."""
     from envlight.clipping import recover_for_detect
     from envlight.detect import detect
     from envlight.metadata import PhotoMetadata
+    from envlight.recover import RecoverParams
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
 
@@ -154,7 +156,10 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
         image, clipped, valid, metadata, extra["yaw_deg"] = _rolled(image, clipped, valid, metadata, job.yaw_deg)
         as_loaded = False
     clip_level = panorama.clip_level
-    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover, valid=valid)
+    recover = job.recover
+    if metadata.has_place_and_time:  # the sun step brings the clear sky at the sun's true position: one clear sky per sun
+        recover = dataclasses.replace(recover or RecoverParams(), sun_sky_weight=0.0)
+    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=recover, valid=valid)
     estimated = recovered is not None and bool(recovered.estimates)
     scoring = None
     if score is not None:  # the truth: the radiance detection measures (estimated, unknown area zeroed)
