@@ -255,10 +255,7 @@ def _pool(work: Work, tasks: Sequence[Task], skip_existing: bool, jobs: int, max
                         yield future.result()
                     else:
                         unfinished.append(task)
-                if isolate:
-                    queue.extendleft(reversed(unfinished))
-                else:
-                    suspects.extend(unfinished)
+                suspects.extend(unfinished)  # isolated, one task is in flight and it failed: none left
 
 
 def _dask(work: Work, tasks: Sequence[Task], skip_existing: bool, client: Any) -> Iterator[dict[str, Any]]:

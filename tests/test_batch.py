@@ -281,10 +281,20 @@ class _BreakingPool:
 
 
 def test_a_pool_broken_between_two_waits_refuses_no_task(tmp_path, monkeypatch):
+    import collections
     import concurrent.futures
 
     monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", _BreakingPool)
+    monkeypatch.setattr(batch, "_init_worker", lambda: None)  # the pool runs in this process: keep its threads
+    monkeypatch.setattr(batch, "_POOL_WORK", None)
+    calls: collections.Counter[str] = collections.Counter()
+
+    def work(path, folder):
+        calls[path] += 1
+        return {"lights": []}, ()
+
     tasks = [batch.Task(i, f"p{i}.exr", str(tmp_path / f"p{i}")) for i in range(6)]
-    records = batch.run_batch(tasks, lambda path, folder: ({"lights": []}, ()), jobs=2)
+    records = batch.run_batch(tasks, work, jobs=2)
     assert [r["status"] for r in records] == ["ok", "ok", "error", "ok", "ok", "ok"]
     assert "worker process died" in records[2]["error"]
+    assert all(calls[f"p{i}.exr"] == 1 for i in (0, 1, 3, 4, 5))  # what finished before the break is not run again
