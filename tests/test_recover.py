@@ -85,9 +85,10 @@ def test_a_clipped_sun_is_found_with_its_energy_in_range(label: str, scene_args:
     true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * omega)) * exposure_scale(scene, capture)
     low, high = sun.irradiance_range
     assert low <= true <= high
-    # within the prior's own held-out 1σ of the truth: measured 0.73× (near the zenith, mean
-    # metering) to 2.5× (half behind a building, geometric), 2026-12-18 — the prior leans
-    # high for this synthetic sun, 4× the sky's diffuse irradiance where a clear sky's is ~10
+    # within the prior's own held-out 1σ of the truth: the shipped estimate (prior and clear
+    # sky) measured 1.25× (near the zenith, mean metering) to 2.9× (half behind a building,
+    # geometric), 2026-12-18 — it leans high for this synthetic sun, 4× the sky's diffuse
+    # irradiance where a clear sky's is ~10
     assert abs(math.log(sun.gain * low / true)) <= PRIOR.sigma
 
 
@@ -101,14 +102,16 @@ def clear_sky_ratio(elevation_deg: float) -> float:
 @pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
 def test_a_clear_sky_sun_keeps_its_truth_in_range(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
     """The same cases with the sun a clear sky has (:func:`clear_sky_ratio`, ~10× the
-    diffuse irradiance): the estimate measured 0.18× (at the horizon, mean metering) to 2.3×
-    (half behind a building, geometric) the truth, 2026-12-18; the truth inside the range."""
+    diffuse irradiance): the estimate measured 0.41× (at the horizon, mean metering) to 2.5×
+    (half behind a building, geometric) the truth, 2026-12-18: within the prior's 1σ, and the
+    truth inside the range."""
     scene, _ = sunny_scene(**scene_args, sun_over_sky=clear_sky_ratio(scene_args.get("sun_elevation_deg", 40.0)))
     sun, _ = the_sun(scene, capture)
     h, w = scene.shape[:2]
     true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * row_solid_angles(h, w)[sun.blob.rows])) * exposure_scale(scene, capture)
     low, high = sun.irradiance_range
     assert low <= true <= high
+    assert abs(math.log(sun.gain * low / true)) <= PRIOR.sigma
 
 
 def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
@@ -473,7 +476,7 @@ def test_clear_sky_gain_scales_the_sky_by_the_clear_sky_ratio() -> None:
     h, w = 128, 256
     sky = np.where((np.arange(h) < h // 2)[:, None, None], np.float32(1.0), np.float32(0.0)) * np.ones((h, w, 3), np.float32)
     clipped = np.zeros((h, w), np.float32)
-    clipped[20:23, 100:103] = 1.0  # a small clipped blob at about 55° elevation
+    clipped[20:23, 100:103] = 1.0  # a small clipped blob at about 60° elevation
     (blob,) = clipped_blobs(sky, clipped, min_share=0.0)
     measured = 0.01
     gain = clear_sky_gain(sky, blob, measured)
