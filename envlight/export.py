@@ -41,7 +41,6 @@ from envlight.ambient import SH_BAND_FACTORS, SH_CONSTANTS, sh_basis
 from envlight.errors import InputError, ParameterError, check_choice, check_range
 from envlight.evaluate import fibonacci_normals, rig_arrays
 from envlight.frame import FRAME, LUMA_REC709
-from envlight.io import dumps_json
 from envlight.rig import round_sig, round_vec
 
 # --------------------------------------------------------------------------- frames
@@ -675,4 +674,6 @@ def export_text(rig: dict[str, Any], target: str, params: ExportParams | None = 
     """:func:`export_rig` serialised: deterministic JSON, or the script text."""
 
     document = export_rig(rig, target, params)
+    from envlight.io import dumps_json  # here: envlight export loads no image readers
+
     return document if isinstance(document, str) else dumps_json(document)

@@ -46,7 +46,6 @@ import numpy as np
 from envlight import io
 from envlight.align import align_frames
 from envlight.capture import jpeg_round_trip
-from envlight.detect import contrast
 from envlight.errors import ImageShapeError, ParameterError, check_choice, check_range
 from envlight.frame import LUMA_REC709
 from envlight.io.merged import saturation_attributes
@@ -579,6 +578,8 @@ def synthetic_exposures(codes: np.ndarray, schedule: Sequence[Exposure]) -> list
     ``codes``: ``(H, W, 3) uint8``; returns K ``uint8`` frames (OpenCV's ``convertTo`` with
     saturate_cast, as the thesis's implementation).
     """
+    from envlight.detect import contrast  # here: envlight hdr and the merge jobs load no detection
+
     frames = []
     for e in schedule:
         g = contrast(codes, e.alpha, e.beta, saturate=255.0)
