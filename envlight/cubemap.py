@@ -53,7 +53,7 @@ HALF_MAX = 65504.0
 
 
 #: ``envlight cubemap --quality`` presets (``filter`` and EXR sample ``dtype``): fast point-samples
-#: (bilinear: 2.7× the area filter's texel error, its resampling ~4× faster at 8K), balanced is
+#: (bilinear: more texel error than the area filter, and faster), balanced is
 #: the default (area, half), best stores float32 samples (no half-float rounding; 3× the file).
 #: Figures: docs/accuracy.md; explicit ``--filter``/``--dtype`` override a preset.
 QUALITY_PRESETS: dict[str, dict[str, str]] = {
@@ -236,8 +236,8 @@ def face_maps(size: int, width: int, height: int) -> tuple[tuple[np.ndarray, np.
     return grid_maps(centres, centres, width, height)
 
 
-#: Corner-map widths are padded to a multiple of this: ``cv2.remap`` (OpenCV 5.1) measured
-#: 1.4-2.3x slower with odd map widths (2047, 2049) than with even ones.
+#: Corner-map widths are padded to a multiple of this: ``cv2.remap`` (OpenCV 5.1) can be
+#: slower with odd map widths than with even ones (docs/performance.md).
 _MAP_COLUMN_MULTIPLE = 16
 
 

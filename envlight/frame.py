@@ -103,7 +103,7 @@ def direction_to_azimuth_elevation(
 
     Inverse of :func:`azimuth_elevation_to_direction`: azimuth in (-pi, pi], elevation in
     [-pi/2, pi/2]. A zero vector gives (0, 0). ``dtype=np.float32`` computes in single
-    precision (about 4x faster on large grids, ~1e-7 rad error), e.g. for resampling maps.
+    precision (~1e-7 rad error; half the memory of a float64 map), e.g. for resampling maps.
     """
     d = np.asarray(direction, dtype=dtype)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
@@ -222,8 +222,8 @@ def nonzero_flat(array: np.ndarray) -> np.ndarray:
 def angular_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle in degrees between directions ``a`` and ``b`` (``(..., 3)``, any length > 0).
 
-    Uses ``atan2(|a x b|, a . b)``, accurate for small and near-antipodal angles (the
-    products written out: 8 µs a call for two 3-vectors against 36 µs with ``np.cross``).
+    Uses ``atan2(|a x b|, a . b)``, accurate for small and near-antipodal angles (the cross
+    product written out, cheaper than ``np.cross`` on two 3-vectors: docs/performance.md).
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)

@@ -176,7 +176,7 @@ def occluded(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     hits a sphere: the direction lies within the sphere's cap seen from the point,
     ``(C − P)·d > |C − P| cos α`` with ``sin α = R / |C − P|``. Returns ``(P, D)`` bool."""
     out = np.zeros((points.shape[0], directions.shape[0]), dtype=bool)
-    dirs = np.ascontiguousarray(directions.T, dtype=np.float32)  # float32: 2× faster, ample for a mask
+    dirs = np.ascontiguousarray(directions.T, dtype=np.float32)  # float32: faster, ample for a mask
     for centre in (DIFFUSE_CENTRE, MIRROR_CENTRE):
         to_centre = centre - points
         distance = np.linalg.norm(to_centre, axis=1)
@@ -300,7 +300,7 @@ def render_reference(pixels: np.ndarray, params: PreviewParams = PreviewParams()
     directions, weights = environment_samples(pixels, params)
     normals = hits.normals[hits.kind == 1]
     diffuse = np.zeros((normals.shape[0], 3))
-    dirs32, weights32 = directions.T.astype(np.float32), weights.astype(np.float32)  # float32: ~6× faster here
+    dirs32, weights32 = directions.T.astype(np.float32), weights.astype(np.float32)  # float32: faster here
     for start in range(0, normals.shape[0], 2048):
         diffuse[start:start + 2048] = np.maximum(normals[start:start + 2048].astype(np.float32) @ dirs32, 0.0) @ weights32
     upper = directions[:, 1] > 0.0

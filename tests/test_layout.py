@@ -22,8 +22,10 @@ MAX_MODULE_LINES = 700
 #: "issue 17", "task #3", "(#12)", "issue-2 contract": this project's history, not a reason
 #: (another project's report, cited as ``owner/repo#N``, is a reference and allowed)
 ISSUE_REFERENCE = re.compile(r"\b(issue|task)[\s#-]*\d+|(?<![\w/])#\d+\b", re.IGNORECASE)
-#: a machine timing ("took 3 s", "43 ms", "measured once"): it belongs in docs/performance.md
-TIMING = re.compile(r"\b\d+(\.\d+)?\s?ms\b|\btook\s+[\d.]+\s?(s|min)\b|\b[\d.]+\s?s\b (before|after|against)|measured once", re.IGNORECASE)
+#: a machine timing ("took 3 s", "43 ms", "8 µs", "4× faster", "1.4-2.3x slower", "measured
+#: once"): it belongs in docs/performance.md
+TIMING = re.compile(r"\b\d+(\.\d+)?\s?(ms|µs|us)\b|\btook\s+[\d.]+\s?(s|min)\b|\b[\d.]+\s?s\b (before|after|against)|measured once"
+                    r"|\d(\.\d+)?\s?[x×]\s+(faster|slower)", re.IGNORECASE)
 #: layer → the layers it may import at module level (docs/architecture.md's picture)
 LOWER = {"cli": {"cli", "jobs", "batch", "stages", "io", "base"}, "batch": {"batch", "jobs", "stages", "io", "base"},
          "jobs": {"jobs", "stages", "io", "base"}, "stages": {"stages", "io", "base"}, "io": {"io", "base"}, "base": {"base"}}
