@@ -31,7 +31,8 @@ relative RMSE of the rig's irradiance against the brute-force irradiance of the 
 itself, over Fibonacci normals (:class:`envlight.scoring.Scorer`; the fit and the scene
 measures are in :mod:`envlight.scoring` too, the fold and merge edits in
 :mod:`envlight.merging`). Every decision carries a ``reason`` and its numbers (the
-sentences are composed in :mod:`envlight.effects_reasons`); the thresholds were chosen on
+sentences are composed in :mod:`envlight.effects_reasons`, but the fit step's, which say
+why a fit did not run, in :func:`_not_fittable` and :func:`_fit_step`); the thresholds were chosen on
 the corpus in ``fixtures/corpus`` (docs/effects.md).
 """
 
@@ -451,7 +452,7 @@ def _options(scene: _Scene, lights: list[_Light], sh: np.ndarray, error: float) 
     """Every fold and merge open to phase 2, scored: a light folded into the SH
     (:func:`fold_into_sh`) unless it casts the key shadow or is the sun (:mod:`envlight.sun`:
     it stays a light); two lights closer than ``merge_factor · (r_a + r_b)`` merged
-    (:func:`merge_into_sh`; the sun keeps its solar-position direction and its own energy)."""
+    (:func:`merge_into_sh`), never the sun."""
     params = scene.params
     key = scene.key(lights)
     options: list[_Option] = []

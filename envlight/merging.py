@@ -104,7 +104,8 @@ def merged_record(a: dict[str, Any], b: dict[str, Any], document: dict[str, Any]
     }
     if cct.reason is not None:
         record["cct_reason"] = cct.reason
-    for sun in (a, b):  # the sun keeps its solar-position direction and labels (envlight.sun)
+    for sun in (a, b):  # the sun keeps its solar-position direction and labels (envlight.sun); the
+        # effects step never merges it, benchmarks/effects_table.py scores such a merge
         if sun.get("kind") == "sun":
             for key in ("direction", "azimuth_deg", "elevation_deg", "pixel"):
                 record[key] = sun[key]
