@@ -1,7 +1,7 @@
 """Upper bounds of every size and count a user can ask for (docs/robustness.md#limits).
 
-Constants and :class:`InputLimits` (no imports beyond the standard library), so the command
-line can use them at start-up. A value past
+Constants and :class:`InputLimits` (nothing imported but the package's own constant),
+so the command line can use them at start-up. A value past
 its bound is a parameter error (exit 2) before any input is read. The memory each costs
 at its bound is measured in docs/robustness.md; ``--max-pixels`` bounds what an *input*
 can make envlight allocate (the decoded image, a GPano canvas, a cube map of its size).
@@ -64,8 +64,8 @@ RIG_VALUE_CEILING = 1e30
 @dataclass(frozen=True)
 class InputLimits:
     """What an input may be: ``allow_aspect`` accepts images that are not 2:1; ``max_pixels``
-    refuses images with more pixels (checked from the header, before decoding), within
-    [1, :data:`MAX_MAX_PIXELS`]. Every command's job carries one (``--allow-aspect``,
+    refuses images with more pixels (checked from the header, before decoding); the command
+    line accepts it within [1, :data:`MAX_MAX_PIXELS`]. Every command's job carries one (``--allow-aspect``,
     ``--max-pixels``)."""
 
     allow_aspect: bool = False

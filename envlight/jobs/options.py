@@ -16,7 +16,7 @@ from envlight.detect import DetectParams
 from envlight.errors import check_choice, check_range
 from envlight.limits import InputLimits
 
-if TYPE_CHECKING:  # imported where used: detection's own modules load beside the decode
+if TYPE_CHECKING:  # types only: effects and sun (and what only they use) load in prepare_detection's thread
     from envlight.effects import EffectsParams
     from envlight.metadata import PhotoOverrides
     from envlight.recover import RecoverParams

@@ -26,7 +26,7 @@ from envlight import io
 from envlight.jobs.artefacts import write_detect_artefacts
 from envlight.jobs.options import DEFAULT_ANALYSIS_WIDTH, DetectJob
 
-if TYPE_CHECKING:  # imported where used: detection's own modules load beside the decode
+if TYPE_CHECKING:  # types only: effects and sun (and what only they use) load in prepare_detection's thread
     from envlight.detect import DetectResult
     from envlight.metadata import Crop, PhotoMetadata
     from envlight.scoring import Scorer
@@ -44,9 +44,11 @@ def meanwhile(function: Callable[..., Any], *args: Any, **kwargs: Any) -> Future
 
 
 def _prepare_detection() -> None:
-    """Import what detection uses, build the CCT method's Planckian table, and run the
-    clipped-light estimate once on a tiny photo (its first call pays OpenCV's and LAPACK's
-    set-up, which would otherwise fall on the first real photo)."""
+    """Import what detection uses and is not loaded yet (effects, scoring and sun: detect,
+    recover, metadata and the rest come with ``envlight.jobs`` itself), build the CCT
+    method's Planckian table, and run the clipped-light estimate once on a tiny photo (its
+    first call pays OpenCV's and LAPACK's set-up, which would otherwise fall on the first
+    real photo)."""
     from envlight import cct, draw, effects, metadata, recover, rig, sun  # noqa: F401
 
     cct.planckian_table()
