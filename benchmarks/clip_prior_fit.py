@@ -7,8 +7,9 @@ capture of :data:`envlight.capture.CAPTURES`, the photo's clipped blobs are foun
 :func:`envlight.recover.clipped_blobs` (their cues) and each blob's true gain
 ``g = Σ k L Ω / Σ L_photo Ω`` over its pixels is read from the HDR (``k`` the capture's
 exposure). The model of ``log g`` is fitted by weighted least squares (weights: the blob's
-share of the scene's true energy, so that the lights that matter dominate), leave one scene
-out: each scene's blobs are predicted by the model fitted on the other 27.
+share of the scene's true energy to the power :data:`WEIGHT_POWER`, ``--weight-power``: the
+lights that matter count most, the minor ones still count), leave one scene out: each
+scene's blobs are predicted by the model fitted on the other 27.
 
 Prints the held-out error of ``log g`` (energy-weighted RMS, and the share of energy whose
 factor error is within 2×) for: no recovery (g = 1), the constant gain fitted on the other
@@ -19,6 +20,7 @@ scenes, and each model; then the coefficients fitted on all 28 (what ships in
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import tempfile
@@ -121,12 +123,12 @@ def fitted(data: dict[str, np.ndarray]) -> np.ndarray:
 WEIGHT_POWER = 0.5
 
 
-def targets(data: dict[str, np.ndarray], target: str) -> tuple[np.ndarray, np.ndarray]:
+def targets(data: dict[str, np.ndarray], target: str, power: float = WEIGHT_POWER) -> tuple[np.ndarray, np.ndarray]:
     """What a prior of ``target`` fits, and its weights: the log gain weighted by the blob's
-    true energy share to :data:`WEIGHT_POWER` ("log-gain"), or the logit of that share, every
+    true energy share to ``power`` (:data:`WEIGHT_POWER`; "log-gain"), or the logit of that share, every
     blob alike ("logit-share")."""
     if target == "log-gain":
-        return data["y"], data["weight"] ** WEIGHT_POWER
+        return data["y"], data["weight"] ** power
     share = np.clip(data["weight"], 1e-6, 1.0 - 1e-6)
     return np.log(share / (1.0 - share)), np.ones_like(share)
 
@@ -143,18 +145,18 @@ PAIR_WITHOUT = "log_ground_over_sky"
 TARGETS = (PAIR, "log-gain", "logit-share", "both")
 
 
-def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str = "log-gain") -> np.ndarray:
+def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str = "log-gain", power: float = WEIGHT_POWER) -> np.ndarray:
     """Each scene's blobs' log gain predicted by the model fitted on the other scenes'
     blobs; ``target`` "both": the mean of the log-gain and logit-share models' log gains;
     :data:`PAIR`: the mean of the log-gain models with and without :data:`PAIR_WITHOUT`."""
     if target == "both":
-        return 0.5 * (held_out(data, columns, "log-gain") + held_out(data, columns, "logit-share"))
+        return 0.5 * (held_out(data, columns, "log-gain", power) + held_out(data, columns, "logit-share", power))
     if target == PAIR:
         without = [c for c in (columns or []) if c != FEATURES.index(PAIR_WITHOUT)]
-        return 0.5 * (held_out(data, columns, "log-gain") + held_out(data, without, "log-gain"))
+        return 0.5 * (held_out(data, columns, "log-gain", power) + held_out(data, without, "log-gain", power))
     pred = np.zeros_like(data["y"])
     x = data["x"][:, columns] if columns is not None else np.zeros((len(data["y"]), 0))
-    y, weight = targets(data, target)
+    y, weight = targets(data, target, power)
     for scene in np.unique(data["scene"]):
         test = data["scene"] == scene
         train = ~test & fitted(data)
@@ -163,7 +165,7 @@ def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str
     return as_log_gain(pred, data, target)
 
 
-def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target: str = "log-gain") -> Prior:
+def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target: str = "log-gain", power: float = WEIGHT_POWER) -> Prior:
     """The prior fitted on every scene but ``exclude`` (``target``: one of :data:`TARGETS`),
     its sigma the held-out
     RMS log error (energy-weighted) over the fitted scenes' own leave-one-out predictions."""
@@ -172,16 +174,16 @@ def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target
     train = fitted(subset)
     members = []
     for name in ("log-gain", "logit-share") if target == "both" else ("log-gain",) if target == PAIR else (target,):
-        y, weight = targets(subset, name)
+        y, weight = targets(subset, name, power)
         members.append((name, tuple(float(b) for b in fit(subset["x"][train], y[train], weight[train]))))
     if target == PAIR:  # the model without the cue, its coefficient 0
-        y, weight = targets(subset, "log-gain")
+        y, weight = targets(subset, "log-gain", power)
         x = subset["x"][train].copy()
         x[:, FEATURES.index(PAIR_WITHOUT)] = 0.0
         beta = fit(x, y[train], weight[train])
         beta[1 + FEATURES.index(PAIR_WITHOUT)] = 0.0
         members.append(("log-gain", tuple(float(b) for b in beta)))
-    pred = held_out(subset, list(range(len(FEATURES))), target)
+    pred = held_out(subset, list(range(len(FEATURES))), target, power)
     big = subset["weight"] >= MIN_SHARE
     sigma, _ = scores(pred[big], subset["y"][big], subset["weight"][big])
     label = "all scenes" if exclude is None else f"all scenes but {exclude}"
@@ -192,6 +194,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cache", type=Path, help="read the collected blobs from this .npz, or write them there")
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"what the printed prior models (shipped: {PAIR})")
+    parser.add_argument("--weight-power", type=float, default=WEIGHT_POWER, help=f"fit weights: energy share to this power (shipped: {WEIGHT_POWER})")
     args = parser.parse_args()
     if args.cache and args.cache.exists():
         data = dict(np.load(args.cache))
@@ -200,6 +203,7 @@ def main() -> None:
             data = collect(Path(tmp))
         if args.cache:
             np.savez(args.cache, **data)
+    fitted_held_out = functools.partial(held_out, data, power=args.weight_power)
     y, weight = data["y"], data["weight"]
     big = weight >= MIN_SHARE
     print(f"{len(y)} blobs from {len(np.unique(data['scene']))} scenes, {int(big.sum())} holding >= {MIN_SHARE:.0%} of their scene's energy "
@@ -212,23 +216,23 @@ def main() -> None:
         print(f"| {label} | %.3f | %.3f | %.3f | %.3f |" % (scores(pred[big], y[big], weight[big]) + scores(pred[sun], y[sun], weight[sun])))
 
     row("no recovery (g = 1)", np.zeros_like(y))
-    row("constant gain", held_out(data, None))
+    row("constant gain", fitted_held_out(None))
     for i, name in enumerate(FEATURES):
-        row(f"{name} only", held_out(data, [i]))
+        row(f"{name} only", fitted_held_out([i]))
     every = list(range(len(FEATURES)))
-    row("all cues, log gain", held_out(data, every))
-    row(f"all cues but {PAIR_WITHOUT}, log gain (the pair's second member)", held_out(data, [c for c in every if c != FEATURES.index(PAIR_WITHOUT)]))
+    row("all cues, log gain", fitted_held_out(every))
+    row(f"all cues but {PAIR_WITHOUT}, log gain (the pair's second member)", fitted_held_out([c for c in every if c != FEATURES.index(PAIR_WITHOUT)]))
     newest = FEATURES.index("blue_sky_share")
-    row("the pair without blue_sky_share (the prior before it)", held_out(data, [c for c in every if c != newest], PAIR))
-    row("mean of the two log-gain models (shipped)", held_out(data, every, PAIR))
-    row("all cues, logit share", held_out(data, list(range(len(FEATURES))), "logit-share"))
-    row("all cues, mean of both", held_out(data, list(range(len(FEATURES))), "both"))
+    row("the pair without blue_sky_share (the prior before it)", fitted_held_out([c for c in every if c != newest], PAIR))
+    row("mean of the two log-gain models (shipped)", fitted_held_out(every, PAIR))
+    row("all cues, logit share", fitted_held_out(list(range(len(FEATURES))), "logit-share"))
+    row("all cues, mean of both", fitted_held_out(list(range(len(FEATURES))), "both"))
     # what the model on the other cues leaves unexplained on each photo's top blob, against
     # each photo-level cue (the same on every blob of a photo), both held out
     photo = np.char.add(data["scene"].astype(str), np.char.add("/", data["capture"].astype(str)))
     top = np.array([np.flatnonzero(photo == p)[np.argmax(weight[photo == p])] for p in np.unique(photo)])
     for name in (PAIR_WITHOUT, "blue_sky_share"):
-        residual = y - held_out(data, [c for c in every if c != FEATURES.index(name)])
+        residual = y - fitted_held_out([c for c in every if c != FEATURES.index(name)])
         cue = data["x"][top, FEATURES.index(name)]
         r, rw = np.corrcoef(residual[top], cue)[0, 1], np.cov(residual[top], cue, aweights=weight[top])
         print(f"{name} against the held-out residual of the other cues' model on each photo's top blob ({top.size} photos): "
@@ -236,7 +240,7 @@ def main() -> None:
         for capture in np.unique(data["capture"]):
             pick = data["capture"][top] == capture
             print(f"  {capture}: r = {np.corrcoef(residual[top][pick], cue[pick])[0, 1]:.2f}")
-    prior = fit_prior(data, target=args.target)
+    prior = fit_prior(data, target=args.target, power=args.weight_power)
     print("fitted on all 28 (envlight.recover.PRIOR): members (target, (intercept, " + ", ".join(FEATURES) + ")), sigma:")
     for name, beta in prior.members:
         print(f'("{name}", (' + ", ".join(f"{b:.4g}" for b in beta) + ")),")

@@ -80,10 +80,13 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
     return dict(np.load(path))
 
 
-def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair"):  # clip_prior_fit.PAIR
+def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair",  # clip_prior_fit.PAIR
+              power: float | None = None):
+    """clip_prior_fit.fit_prior (imported here: clip_prior_fit imports this module), ``power``
+    None: its shipped weight power."""
     from clip_prior_fit import fit_prior as fit
 
-    return fit(blobs, exclude=exclude, target=target)
+    return fit(blobs, exclude=exclude, target=target) if power is None else fit(blobs, exclude=exclude, target=target, power=power)
 
 
 def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str) -> RecoverParams | None:
@@ -116,7 +119,8 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
-        shrink: float = RecoverParams.shrink, target: str = "log-gain-pair", overrides: dict[str, float] | None = None) -> list[dict[str, object]]:
+        shrink: float = RecoverParams.shrink, target: str = "log-gain-pair", overrides: dict[str, float] | None = None,
+        weight_power: float | None = None) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only."""
     rows: list[dict[str, object]] = []
@@ -126,7 +130,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         reference: TruthReference = prepare_truth(truth, EvalParams())
         recover = RecoverParams(shrink=shrink, **(overrides or {}))
         if blobs is not None:
-            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target))  # held_out_recover, with trials
+            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target, power=weight_power))  # held_out_recover, with trials
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
@@ -230,6 +234,8 @@ def main() -> None:
     from clip_prior_fit import PAIR, TARGETS
 
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"with --holdout: what the prior models (shipped: {PAIR})")
+    parser.add_argument("--weight-power", type=float, help="with --holdout: the prior's fit weights, energy share to this power "
+                        "(default: clip_prior_fit.WEIGHT_POWER); benchmarks/nested_pick.py picks it per scene from several runs' CSVs")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="a RecoverParams field for 'new' (trials), e.g. --set sun_disc_radius_deg=20")
     parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")
@@ -246,7 +252,8 @@ def main() -> None:
     methods = [m for m in args.methods.split(",") if m]
     with tempfile.TemporaryDirectory() as tmp:
         overrides = {key: float(value) for key, value in (item.split("=") for item in args.set if item)}
-        rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides)
+        rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides,
+                   weight_power=args.weight_power)
     report(rows, captures, methods, per_scene=args.per_scene)
     if args.csv:
         with open(args.csv, "w", newline="") as handle:
