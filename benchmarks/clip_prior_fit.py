@@ -138,7 +138,8 @@ def as_log_gain(z: np.ndarray, data: dict[str, np.ndarray], target: str) -> np.n
 
 
 #: The shipped prior's target: the mean log gain of two log-gain models, one on every cue,
-#: one on every cue but the ground against the sky (the newest cue's weight halved).
+#: one on every cue but the ground against the sky (that cue's weight halved: it was the
+#: newest when the pair was chosen).
 PAIR = "log-gain-pair"
 #: What the second model of the pair leaves out.
 PAIR_WITHOUT = "log_ground_over_sky"

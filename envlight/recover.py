@@ -176,7 +176,7 @@ def ground_over_sky(luma: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     A clear sun lights the ground far above the sky's level, a hazy sun or an overcast sky
     little (outdoors the ground's share of the irradiance grows with the direct beam, the
     contrast between sunlit and shadowed ground reads): it correlates with what the other
-    seven cues leave unexplained on each photo's top blob (``clip_prior_fit.py`` prints the
+    cues leave unexplained on each photo's top blob (``clip_prior_fit.py`` prints the
     correlation, held out; docs/accuracy.md "One photo"). Range: log of a ratio, floored at
     :data:`LOG_FLOOR` on each side.
     """
@@ -331,8 +331,9 @@ class Prior:
     "logit-share", ``z`` the logit of the blob's share of the scene's true energy, whence
     ``log g`` by :func:`share_to_log_gain`. The first is fitted weighted by the square root
     of the blob's energy share, the second every blob alike; the shipped :data:`PRIOR` is two log-gain models, one on every
-    cue and one without ``log_ground_over_sky`` (its coefficient 0), whose mean was the best
-    held out (docs/accuracy.md "One photo").
+    cue and one without ``log_ground_over_sky`` (its coefficient 0): chosen, when the ground
+    cue came, as the best held out under the judged meterings; a single model on every cue
+    is as good within the choice's noise (docs/accuracy.md "One photo").
     ``sigma``: the held-out RMS of the log-gain error (the uncertainty)."""
 
     members: tuple[tuple[str, tuple[float, ...]], ...]
