@@ -114,7 +114,8 @@ def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMet
     detection = detect_photo(panorama, job, metadata, score=score)
     scoring = None if detection.scoring is None else detection.scoring.result()
     document = apply_effects(detection.document, detection.image, effects, rig=job.rig, scoring=scoring)
-    return dataclasses.replace(detection, document=orient_lights(document))
+    # a pseudo-HDR input is not the loaded pixels, whatever detection did with it
+    return dataclasses.replace(detection, document=orient_lights(document), as_loaded=detection.as_loaded and not job.pseudo_hdr)
 
 
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, PhotoMetadata]:
@@ -288,7 +289,7 @@ def detect_file(path: str | Path, folder: Path | None, job: DetectJob) -> JobRes
     (the document is still returned)."""
     panorama, metadata = read_for_detect(path, job)
     shown = None
-    if folder is not None and job.images:
+    if folder is not None and job.images and not (job.pseudo_hdr or job.yaw_deg):  # else not the pixels analysed
         from envlight.draw import display_image
 
         shown = meanwhile(display_image, panorama.pixels, linear=not job.params.thesis)
@@ -297,7 +298,7 @@ def detect_file(path: str | Path, folder: Path | None, job: DetectJob) -> JobRes
         return JobResult(str(path), detection.document, ())
     # the early display image is of the loaded pixels: used if detection analysed those very
     # pixels (not a yaw-rolled, cropped-canvas, estimated or pseudo-HDR copy)
-    display = shown.result() if shown is not None and detection.as_loaded and not job.pseudo_hdr else None
+    display = shown.result() if shown is not None and detection.as_loaded else None
     written = write_detect_artefacts(folder, detection.image, detection.result, detection.document, job, shown=display)
     return JobResult(str(path), detection.document, tuple(str(p) for p in written))
 

@@ -16,10 +16,9 @@ from typing import Any
 
 from envlight import __version__, io
 from envlight.cubemap import CubemapParams
-from envlight.jobs.artefacts import write_detect_artefacts
 from envlight.jobs.cube import cube_to_files, read_prepared
 from envlight.jobs.options import DetectJob
-from envlight.jobs.photo import detect_panorama, read_for_detect
+from envlight.jobs.photo import detect_file
 from envlight.limits import InputLimits
 from envlight.rig import params_to_dict
 
@@ -90,9 +89,7 @@ def run_file(path: str | Path, folder: Path, stages: list[Stage]) -> tuple[dict[
 def detect_stage(job: DetectJob) -> Stage:
     """The detect stage: lights.json, mask.png, overlay.jpg (and the stages with ``keep_stages``)."""
     def execute(path: str, folder: Path) -> list[Path]:
-        panorama, metadata = read_for_detect(path, job)
-        image, result, document = detect_panorama(panorama, job, metadata)
-        return write_detect_artefacts(folder, image, result, document, job)
+        return [Path(p) for p in detect_file(path, folder, job).artefacts]
 
     params = params_to_dict(job.params) | job.record() | {"keep_stages": job.keep_stages, "images": job.images}
     return Stage("detect", params, execute)
