@@ -182,3 +182,26 @@ def test_the_command_lines_choices_are_the_librarys() -> None:
     assert cli_cubemap.FORMATS == cube.FORMATS
     assert set(cli_cubemap.COMPRESSIONS) == set(io.EXR_COMPRESSIONS)
     assert cli_cubemap.EXR_COMPRESSION == cube.EXR_COMPRESSION
+
+
+def test_ldr_codes_reads_a_16_bit_image_once_to_the_codes_its_decode_gives(tmp_path):
+    """A 16-bit PNG's 8-bit codes straight from the decoder (``rint(c / 257)``) equal the
+    codes of its linearised panorama re-encoded (the path it replaced, two decodes); an
+    8-bit PNG's are its own; an EXR has none."""
+    import cv2
+
+    from envlight.hdr import panorama_codes
+    from envlight.jobs.merge import ldr_codes
+    from envlight.limits import InputLimits
+
+    rng = np.random.default_rng(1)
+    raw = rng.integers(0, 65536, (64, 128, 3), dtype=np.uint16)
+    raw[0, :3] = [[0, 0, 0], [65535, 65535, 65535], [128, 385, 386]]  # the ends and rounding edges
+    path = tmp_path / "deep.png"
+    cv2.imwrite(str(path), raw[:, :, ::-1])
+    codes = ldr_codes(str(path), InputLimits())
+    assert codes.dtype == np.uint8 and np.array_equal(codes, panorama_codes(io.read_panorama(path)))
+    eight = tmp_path / "eight.png"
+    cv2.imwrite(str(eight), codes[:, :, ::-1])
+    assert np.array_equal(ldr_codes(str(eight), InputLimits()), codes)
+    assert ldr_codes(str(tmp_path / "x.exr"), InputLimits()) is None

@@ -47,14 +47,14 @@ from envlight.io.photo import (
     read_exposure_time,
     read_photo_metadata,
 )
-from envlight.io.read import REDUCE_FACTORS, read_ldr_frame, read_panorama
+from envlight.io.read import REDUCE_FACTORS, read_codes, read_ldr_frame, read_panorama
 
 __all__ = [
     "CLIPPED_VALUE_ATTRIBUTE", "DEFAULT_MAX_PIXELS", "EXIF_TAGS", "EXR_COMPRESSIONS", "FLOAT_CEILING", "FLOAT_FLOOR",
     "GPS_TAGS", "HALF_MAX", "HDR_SUFFIXES", "LDR_SUFFIXES", "METADATA_ATTRIBUTES", "REDUCE_FACTORS", "SUPPORTED_SUFFIXES",
     "ImageShapeError", "InputError", "JsonLinesWriter", "OutputError", "Panorama", "ParameterError", "RawPhotoMetadata",
     "check_output_dir", "dumps_json", "file_sha256", "list_images", "merged_panorama", "photo_metadata_attributes",
-    "read_data_table", "read_exposure_time", "read_exr_attributes", "read_image_size", "read_json", "read_ldr_frame",
+    "read_data_table", "read_exposure_time", "read_exr_attributes", "read_image_size", "read_json", "read_codes", "read_ldr_frame",
     "read_panorama", "read_photo_metadata", "with_merge_saturation", "write_bytes", "write_exr", "write_hdr",
     "write_image", "write_json", "write_merge",
 ]

@@ -97,16 +97,13 @@ def read_panorama(
     return panorama
 
 
-def read_ldr_frame(
+def read_codes(
     path: str | os.PathLike[str], *, allow_aspect: bool = False, max_pixels: int = DEFAULT_MAX_PIXELS
 ) -> np.ndarray:
-    """Read one 8-bit LDR frame (JPEG/PNG/TIFF) as its raw codes: ``(H, W, 3) uint8`` RGB.
-
-    For exposure-bracket merging and the pseudo-HDR (:mod:`envlight.hdr`), which need the
-    camera's code values, not linear light: decoded straight to codes (no float copy of the
-    image). Same checks as :func:`read_panorama` (2:1 unless ``allow_aspect``,
-    ``max_pixels``); 16-bit and HDR files are refused (ImageShapeError).
-    """
+    """Read a JPEG/PNG/TIFF as the decoder gives it: ``(H, W, 3)`` RGB in its own type
+    (uint8, uint16, or float for a float TIFF), no float copy. Same checks as
+    :func:`read_panorama` (2:1 unless ``allow_aspect``, ``max_pixels``); HDR files are
+    refused (ImageShapeError)."""
     path = Path(path)
     if path.suffix.lower() in HDR_SUFFIXES:
         raise ImageShapeError(f"{path}: is an HDR file; bracket frames must be 8-bit LDR images (JPEG/PNG/TIFF)")
@@ -114,6 +111,19 @@ def read_ldr_frame(
     raw = _read_with_cv2(path)
     if raw.shape[:2] != (height, width):
         raise InputError(f"{path}: decoded size {raw.shape[1]}x{raw.shape[0]} differs from header {width}x{height}")
+    return raw
+
+
+def read_ldr_frame(
+    path: str | os.PathLike[str], *, allow_aspect: bool = False, max_pixels: int = DEFAULT_MAX_PIXELS
+) -> np.ndarray:
+    """Read one 8-bit LDR frame (JPEG/PNG/TIFF) as its raw codes: ``(H, W, 3) uint8`` RGB.
+
+    For exposure-bracket merging and the pseudo-HDR (:mod:`envlight.hdr`), which need the
+    camera's code values, not linear light (:func:`read_codes`); 16-bit and HDR files are
+    refused (ImageShapeError).
+    """
+    raw = read_codes(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
     if raw.dtype != np.uint8:
         bits = 16 if raw.dtype == np.uint16 else 32
         raise ImageShapeError(f"{path}: is {bits}-bit; bracket frames must be 8-bit (JPEG/PNG/TIFF)")

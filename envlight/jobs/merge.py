@@ -90,11 +90,13 @@ def ldr_codes(path: str, limits: InputLimits) -> np.ndarray | None:
     file (EXR, Radiance, a float TIFF), which has no codes to expand."""
     if Path(path).suffix.lower() in io.HDR_SUFFIXES:
         return None
-    try:  # the codes straight from the decoder (no float copy of the image)
-        return io.read_ldr_frame(path, **limits.read_options())
-    except ImageShapeError:  # not 8-bit: decoded, then judged by what it holds
-        panorama = io.read_panorama(path, **limits.read_options())
-        return panorama_codes(panorama) if panorama.kind == "ldr" else None
+    raw = io.read_codes(path, **limits.read_options())  # once, straight from the decoder
+    if raw.dtype == np.uint8:
+        return np.ascontiguousarray(raw)
+    if raw.dtype == np.uint16:  # 16-bit sRGB codes to 8 (the sRGB curve is the same at both depths)
+        return np.rint(raw.astype(np.float32) / np.float32(257.0)).astype(np.uint8)
+    panorama = io.read_panorama(path, **limits.read_options())  # a float TIFF: judged by what it holds
+    return panorama_codes(panorama) if panorama.kind == "ldr" else None
 
 
 def check_sizes(paths: tuple[str, ...]) -> None:
