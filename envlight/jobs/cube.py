@@ -221,7 +221,7 @@ class EquirectWork:
         size = self.width if self.width is not None else min(4 * faces[0].shape[0], MAX_EQUIRECT_WIDTH)
         if size * (size // 2) > self.max_pixels:
             raise ParameterError(f"{path}: a {size}x{size // 2} panorama has {size * (size // 2)} pixels, over --max-pixels={self.max_pixels} (give a smaller --width)")
-        pano = cube_to_equirect(faces, self.width, filter=self.filter)
+        pano = cube_to_equirect(faces, size, filter=self.filter)
         written = output_paths(output, fmt, "hcross")[0]  # one image, as a cross layout writes
         attributes = {"envlight:frame": "envlight-v1", "envlight:source_layout": used, "envlight:filter": self.filter}
         write_cube_images([pano], [written], fmt, self.dtype, attributes, kind)
