@@ -441,16 +441,15 @@ class RecoverParams:
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
     ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution (the
-    cues it used are ``blob.cues``); for a sun whose gain combines the clear sky's,
-    ``prior_gain`` (the prior's alone) and ``clear_sky_gain`` (:func:`clear_sky_gain`), else
-    None."""
+    cues it used are ``blob.cues``); ``sky_gains``: for a sun whose gain combines the clear
+    sky's, ``{"prior_gain": …, "clear_sky_gain": …}`` (the prior's alone and
+    :func:`clear_sky_gain`), which its light's ``cues`` carry; else empty."""
 
     blob: Blob
     kind: str
     gain: float
     irradiance_range: tuple[float, float]
-    prior_gain: float | None = None
-    clear_sky_gain: float | None = None
+    sky_gains: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -531,9 +530,12 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
             and b.cues["blue_sky_share"] >= params.sun_min_blue_sky):
         sun_index = top
-    prior_gain, clear = gains[top], None
+    sky_gains: dict[str, float] = {}
     if sun_index is not None:
-        gains[top], clear = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
+        prior_gain = gains[top]
+        gains[top], clear = _sun_gain(small_image, b, prior_gain, measured[top], params, small_valid)
+        if clear is not None:
+            sky_gains = {"prior_gain": prior_gain, "clear_sky_gain": clear}
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -548,9 +550,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
-        sky = clear if i == sun_index else None
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
-                                  prior_gain=prior_gain if sky is not None else None, clear_sky_gain=sky))
+                                  sky_gains=sky_gains if i == sun_index else {}))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
@@ -641,13 +642,6 @@ def _core_disc(direction: tuple[float, float, float], radius_deg: float, height:
     return np.array([min(int(v), height - 1)]), np.array([min(int(u), width - 1)])
 
 
-def _sky_gains(estimate: Estimate) -> dict[str, float]:
-    """A sun's ``prior_gain`` and ``clear_sky_gain`` for its light's ``cues`` (when combined)."""
-    if estimate.clear_sky_gain is None or estimate.prior_gain is None:
-        return {}
-    return {"prior_gain": estimate.prior_gain, "clear_sky_gain": estimate.clear_sky_gain}
-
-
 def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
     """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
@@ -685,5 +679,5 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         spread = (high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300) if estimate.gain > 1.0 else 1.0
         high = measured + (value - measured) * max(spread, 1.0)
         out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
-                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | _sky_gains(estimate)))
+                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | estimate.sky_gains))
     return out

@@ -495,11 +495,11 @@ def test_a_sun_combines_the_prior_and_the_clear_sky_in_log_space() -> None:
     scene, _ = sunny_scene()
     photo, clipped = photo_of(scene, MEAN)
     (sun,) = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
-    assert sun.prior_gain is not None and sun.clear_sky_gain is not None
-    assert sun.gain == pytest.approx(math.sqrt(sun.prior_gain * sun.clear_sky_gain), rel=rtol(np.float64))
+    prior_gain, clear = sun.sky_gains["prior_gain"], sun.sky_gains["clear_sky_gain"]
+    assert sun.gain == pytest.approx(math.sqrt(prior_gain * clear), rel=rtol(np.float64))
     (alone,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_sky_weight=0.0)).estimates if e.kind == "sun"]
-    assert alone.prior_gain is None and alone.clear_sky_gain is None and alone.gain == pytest.approx(sun.prior_gain, rel=rtol(np.float64))
-    assert all(e.prior_gain is None and e.clear_sky_gain is None for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
+    assert not alone.sky_gains and alone.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
+    assert all(not e.sky_gains for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
     key = next(light for light in detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]["lights"] if light.get("kind") == "sun")
-    assert key["cues"]["prior_gain"] == pytest.approx(sun.prior_gain, rel=1e-3) and key["cues"]["clear_sky_gain"] == pytest.approx(sun.clear_sky_gain, rel=1e-3)
+    assert key["cues"]["prior_gain"] == pytest.approx(prior_gain, rel=1e-3) and key["cues"]["clear_sky_gain"] == pytest.approx(clear, rel=1e-3)
