@@ -283,8 +283,6 @@ def _faces_bilinear(pixels: np.ndarray, size: int) -> list[np.ndarray]:
 
 #: Weight of the centre sample in the area filter's 5-point rule (corners share the rest).
 CENTRE_WEIGHT = 2.0 / 3.0
-#: Elevation (radians) of the polar faces' corners: atan(1 / sqrt 2); no polar texel is lower.
-POLAR_FACE_MIN_ELEVATION = math.atan(1.0 / math.sqrt(2.0))
 
 
 def polar_footprint_px(elevation: np.ndarray, size: int, width: int) -> np.ndarray:

@@ -404,13 +404,12 @@ def _merge_numpy(frames: list[np.ndarray], times: np.ndarray, response: np.ndarr
         else:
             groups.append([j])
     t_min = float(times.min())
-    n = h
-    numerator = np.zeros((n, w, 3), dtype=np.float32)
-    denominator = np.zeros((n, w, 3), dtype=np.float32)
-    excluded = np.zeros((n, w), dtype=bool)  # saturated in a strictly shorter exposure
-    longest_readable = np.full((n, w), -1, dtype=np.int16)  # frame of the longest unsaturated reading
+    numerator = np.zeros((h, w, 3), dtype=np.float32)
+    denominator = np.zeros((h, w, 3), dtype=np.float32)
+    excluded = np.zeros((h, w), dtype=bool)  # saturated in a strictly shorter exposure
+    longest_readable = np.full((h, w), -1, dtype=np.int16)  # frame of the longest unsaturated reading
     for group in groups:
-        saturated_here = np.zeros((n, w), dtype=bool)
+        saturated_here = np.zeros((h, w), dtype=bool)
         for j in group:
             codes = frames[j]
             brightest = _brightest(codes)
@@ -430,18 +429,18 @@ def _merge_numpy(frames: list[np.ndarray], times: np.ndarray, response: np.ndarr
     np.maximum(denominator, np.float32(1e-30), out=denominator)
     np.divide(numerator, denominator, out=numerator)
     np.minimum(numerator, np.float32(88.0), out=numerator)  # exp(88) < float32 max
-    chunk = np.exp(numerator, out=numerator)
+    radiance = np.exp(numerator, out=numerator)
     short_codes, short_saturated = _shortest_saturated(frames, times, sat)
     empty_pixels = empty.any(axis=2)
     if empty_pixels.any():
-        fill = np.zeros((n, w, 3), dtype=np.float32)
+        fill = np.zeros((h, w, 3), dtype=np.float32)
         for j in range(len(frames)):
             pick = empty_pixels & (longest_readable == j)
             if pick.any():
                 fill[pick] = cv2.LUT(frames[j], _response_lut(response, float(times[j])))[pick]
         np.copyto(fill, _clipped_fill(short_codes, response, t_min, sat), where=short_saturated[:, :, None])
-        np.copyto(chunk, fill, where=empty)
-    return chunk, short_saturated, empty_pixels & ~short_saturated, 0
+        np.copyto(radiance, fill, where=empty)
+    return radiance, short_saturated, empty_pixels & ~short_saturated, 0
 
 
 def _merge_opencv(frames: list[np.ndarray], times: np.ndarray, response: np.ndarray, params: MergeParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
