@@ -159,19 +159,22 @@ def main() -> int:
     parser.add_argument("--compare", type=Path, help="digests.json of an earlier run")
     args = parser.parse_args()
     out = args.out.resolve()
+    if out.exists() and any(out.iterdir()):  # an earlier run's files would be digested (and its logs appended to)
+        parser.error(f"{out} is not empty: give a new folder")
     inputs = make_inputs(out / "inputs")
     failures = 0
+    (out / "cube" / "faces").mkdir(parents=True, exist_ok=True)
+    for d in ("hdr", "export", "eval", "preview"):
+        (out / d).mkdir(parents=True, exist_ok=True)
     for cmd in commands(out, inputs):
-        (out / "cube" / "faces").mkdir(parents=True, exist_ok=True)
-        for d in ("hdr", "export", "eval", "preview"):
-            (out / d).mkdir(parents=True, exist_ok=True)
         env = os.environ | {"PYTHONPATH": str(ROOT)}  # this checkout's envlight, whatever is installed
         done = subprocess.run([*ENVLIGHT, *cmd], cwd=out, capture_output=True, text=True, env=env)
         if done.returncode:
             failures += 1
-        (out / "exit_codes.txt").open("a").write(f"{done.returncode} {' '.join(cmd[:2])}\n".replace(str(out), "<out>"))
-        (out / "stdout.txt").open("a").write(done.stdout.replace(str(out), "<out>"))
-        (out / "stderr.log").open("a").write(f"$ envlight {' '.join(cmd)}\n{done.stderr}")
+        for name, text in (("exit_codes.txt", f"{done.returncode} {' '.join(cmd[:2])}\n".replace(str(out), "<out>")),
+                           ("stdout.txt", done.stdout.replace(str(out), "<out>")), ("stderr.log", f"$ envlight {' '.join(cmd)}\n{done.stderr}")):
+            with open(out / name, "a") as log:
+                log.write(text)
     digests = {str(p.relative_to(out)): digest(p, out) for p in sorted(out.rglob("*"))
                if p.is_file() and p.name not in ("digests.json", "stderr.log") and "inputs" not in p.parts}
     (out / "digests.json").write_text(json.dumps(digests, indent=1, sort_keys=True))

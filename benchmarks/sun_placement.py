@@ -237,18 +237,20 @@ def main() -> int:
 
 def corpus_cases(args: argparse.Namespace, blobs: dict[str, np.ndarray] | None):
     """(name, the truth's source direction, capture, analysis image, clipped map, params) of every corpus case."""
-    paths, tmp = scene_paths(), Path(tempfile.mkdtemp())
-    for name in [s for s in SUN_SCENES if s in paths]:
-        truth = io.read_panorama(paths[name]).pixels
-        key, _, _ = dominant_source(truth, EvalParams())
-        if key is None:
-            continue
-        params = held_out_recover(blobs, name) or RecoverParams()
-        for capture in args.captures.split(","):
-            file = tmp / f"{name}-{capture}.png"
-            io.write_image(file, photograph(truth, CAPTURES[capture]))
-            image, clipped = analysis_image(io.read_panorama(file, analysis_width=2048).pixels, 2048, clip_level=1.0)
-            yield name, key, capture, image, clipped, params
+    paths = scene_paths()
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder)
+        for name in [s for s in SUN_SCENES if s in paths]:
+            truth = io.read_panorama(paths[name]).pixels
+            key, _, _ = dominant_source(truth, EvalParams())
+            if key is None:
+                continue
+            params = held_out_recover(blobs, name) or RecoverParams()
+            for capture in args.captures.split(","):
+                file = tmp / f"{name}-{capture}.png"
+                io.write_image(file, photograph(truth, CAPTURES[capture]))
+                image, clipped = analysis_image(io.read_panorama(file, analysis_width=2048).pixels, 2048, clip_level=1.0)
+                yield name, key, capture, image, clipped, params
 
 
 def synthetic_cases():
