@@ -143,48 +143,7 @@ def as_log_gain(z: np.ndarray, data: dict[str, np.ndarray], target: str) -> np.n
 PAIR = "log-gain-pair"
 #: What the second model of the pair leaves out.
 PAIR_WITHOUT = "log_ground_over_sky"
-SHARE_FIT = "share-fit"
-TARGETS = (PAIR, "log-gain", "logit-share", "both", SHARE_FIT)
-
-
-def share_error(data: dict[str, np.ndarray], z: np.ndarray) -> np.ndarray:
-    """Per photo, the squared error of the energy shares (each blob's and the unclipped
-    rest's) that log gains ``z`` give its blobs."""
-    m = data["weight"] * np.exp(-data["y"])
-    photo = np.char.add(data["scene"].astype(str), np.char.add("/", data["capture"].astype(str)))
-    _, index = np.unique(photo, return_inverse=True)
-    count = int(index.max()) + 1
-    total = np.bincount(index, weights=m / np.exp(data["x"][:, FEATURES.index("log_energy_share")]), minlength=count) / np.bincount(index, minlength=count)
-    gain = np.where(fitted(data), np.exp(np.clip(z, 0.0, 50.0)), 1.0)
-    estimated = total + np.bincount(index, weights=m * (gain - 1.0), minlength=count)
-    blob = np.bincount(index, weights=(m * gain / estimated[index] - data["weight"]) ** 2, minlength=count)
-    rest = (total - np.bincount(index, weights=m, minlength=count)) / estimated - (1.0 - np.bincount(index, weights=data["weight"], minlength=count))
-    return blob + rest**2
-
-
-def fit_shares(data: dict[str, np.ndarray], beta0: np.ndarray, ridge: float = 1.0, iterations: int = 30) -> np.ndarray:
-    """Gauss-Newton on :func:`share_error` from ``beta0``, penalised towards it."""
-    design = np.hstack([np.ones((len(data["y"]), 1)), data["x"]])
-    beta = beta0.copy()
-
-    def cost(b):
-        return float(np.sum(share_error(data, design @ b)) + ridge * np.sum((b - beta0) ** 2))
-
-    for _ in range(iterations):
-        f0 = np.sqrt(share_error(data, design @ beta))
-        jac = np.empty((f0.size, beta.size))
-        for k in range(beta.size):
-            b = beta.copy()
-            b[k] += 1e-4
-            jac[:, k] = (np.sqrt(share_error(data, design @ b)) - f0) / 1e-4
-        step = np.linalg.solve(jac.T @ jac + ridge * np.eye(beta.size), -(jac.T @ f0) - ridge * (beta - beta0))
-        current, t = cost(beta), 1.0
-        while t > 1e-3 and cost(beta + t * step) >= current:
-            t *= 0.5
-        if t <= 1e-3:
-            break
-        beta = beta + t * step
-    return beta
+TARGETS = (PAIR, "log-gain", "logit-share", "both")
 
 
 def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str = "log-gain", power: float = WEIGHT_POWER) -> np.ndarray:
@@ -213,10 +172,6 @@ def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target
     RMS log error (energy-weighted) over the fitted scenes' own leave-one-out predictions."""
     keep = data["scene"] != exclude if exclude is not None else np.ones(len(data["y"]), dtype=bool)
     subset = {k: v[keep] for k, v in data.items()}
-    if target == SHARE_FIT:
-        pair = fit_prior(subset, target=PAIR, power=power)
-        beta = fit_shares(subset, np.mean([np.array(b) for _, b in pair.members], axis=0))
-        return Prior(members=(("log-gain", tuple(float(b) for b in beta)),), sigma=pair.sigma, provenance="share-fit trial")
     train = fitted(subset)
     members = []
     for name in ("log-gain", "logit-share") if target == "both" else ("log-gain",) if target == PAIR else (target,):
