@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import math
 import os
 import sys
 import tempfile
@@ -46,11 +47,12 @@ from envlight.frame import (  # noqa: E402
     area_downsample,
     row_solid_angles,
 )
-from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs, share_to_log_gain  # noqa: E402
+from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs, share_to_log_gain, sun_centre  # noqa: E402
+from envlight.solar import clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance  # noqa: E402
 
 
 def collect(folder: Path) -> dict[str, np.ndarray]:
-    rows: dict[str, list] = {"scene": [], "capture": [], "x": [], "y": [], "weight": [], "sun": [], "radius": []}
+    rows: dict[str, list] = {"scene": [], "capture": [], "x": [], "y": [], "weight": [], "sun": [], "radius": [], "sun_sin": [], "sky_over_clip": []}
     for name, path in scene_paths().items():
         truth = io.read_panorama(path).pixels
         key, _, _ = dominant_source(truth, EvalParams())
@@ -78,10 +80,47 @@ def collect(folder: Path) -> dict[str, np.ndarray]:
                 rows["y"].append(np.log(true / measured))
                 rows["weight"].append(true / total_true)
                 near = key is not None and float(angular_distance_deg(np.asarray(blob.direction), key)) <= blob.radius_deg + 3.0
-                rows["sun"].append(bool(near and name in SUN_SCENES))
+                sun = bool(near and name in SUN_SCENES)
+                rows["sun"].append(sun)
                 rows["radius"].append(blob.radius_deg)
+                rows["sun_sin"].append(float(sun_centre(blob)[1]))
+                rows["sky_over_clip"].append(sky_over_clip(pixels, blob, measured) if sun else np.nan)
         print(f"collected {name}", file=sys.stderr)
     return {k: np.array(v) for k, v in rows.items()}
+
+
+def sky_over_clip(pixels: np.ndarray, blob, measured: float) -> float:
+    """The sky's diffuse horizontal luminance irradiance outside ``blob`` over its clipped
+    measure (what envlight.recover.sun_sky_gains scales the direct/diffuse ratio by)."""
+    exclude = np.zeros(pixels.shape[:2], dtype=bool)
+    exclude[blob.rows, blob.cols] = True
+    return float(np.dot(sky_horizontal_irradiance(pixels, exclude), LUMA_REC709)) / measured
+
+
+#: The ground albedos tried by :func:`fit_ground_albedo`.
+ALBEDOS = np.geomspace(0.02, 0.5, 161)
+
+
+def ground_log_gain(data: dict[str, np.ndarray], albedo: float) -> np.ndarray:
+    """Each blob's log gain from the ground and sky (envlight.recover.sun_sky_gains with
+    ``albedo``), NaN where it has no sky measure or the photo no ground against sky."""
+    out = np.full(len(data["y"]), np.nan)
+    ground_over_sky = data["x"][:, FEATURES.index("log_ground_over_sky")]
+    for i in np.flatnonzero(np.isfinite(data["sky_over_clip"]) & (ground_over_sky != 0.0)):
+        sin_elevation = max(float(data["sun_sin"][i]), math.sin(math.radians(0.5)))
+        clear, _, _ = clear_sky_direct(90.0 - math.degrees(math.asin(min(sin_elevation, 1.0))), 1.0)
+        ratio = min(ground_direct_ratio(math.exp(ground_over_sky[i]), sin_elevation, albedo), clear or 0.0)
+        out[i] = math.log(1.0 + ratio * data["sky_over_clip"][i])
+    return out
+
+
+def fit_ground_albedo(data: dict[str, np.ndarray], *, exclude: str | None = None) -> float:
+    """The albedo of :data:`ALBEDOS` whose ground gains (:func:`ground_log_gain`) best fit the
+    true log gains (RMS) of the suns (blobs at the true sun holding ≥ :data:`MIN_SHARE` of
+    their scene's energy) of every scene but ``exclude``."""
+    keep = data["sun"] & (data["weight"] >= MIN_SHARE) & (data["scene"] != exclude)
+    errors = [np.nanmean((ground_log_gain(data, a)[keep] - data["y"][keep]) ** 2) for a in ALBEDOS]
+    return float(ALBEDOS[int(np.nanargmin(errors))])
 
 
 def fit(x: np.ndarray, y: np.ndarray, weight: np.ndarray, ridge: float = 1e-3) -> np.ndarray:
@@ -241,6 +280,14 @@ def main() -> None:
         for capture in np.unique(data["capture"]):
             pick = data["capture"][top] == capture
             print(f"  {capture}: r = {np.corrcoef(residual[top][pick], cue[pick])[0, 1]:.2f}")
+    suns = data["sun"] & (weight >= MIN_SHARE)
+    picks = {scene: fit_ground_albedo(data, exclude=scene) for scene in np.unique(data["scene"][suns])}
+    held = np.concatenate([ground_log_gain(data, picks[s])[suns & (data["scene"] == s)] for s in picks])
+    truth = np.concatenate([y[suns & (data["scene"] == s)] for s in picks])
+    clear = ground_log_gain(data, 1e-9)  # an albedo so small that the ground reads the clear sky's beam
+    print(f"sun gains from the sky, {int(suns.sum())} suns of {len(picks)} scenes, RMS log error: clear sky {np.sqrt(np.nanmean((clear[suns] - y[suns]) ** 2)):.3f}, "
+          f"ground (albedo held out by scene: " + ", ".join(f"{s} {a:.3g}" for s, a in picks.items()) + f") {np.sqrt(np.nanmean((held - truth) ** 2)):.3f}; "
+          f"fitted on all: sun_ground_albedo={fit_ground_albedo(data):.3g}")
     prior = fit_prior(data, target=args.target, power=args.weight_power)
     print("fitted on all 28 (envlight.recover.PRIOR): members (target, (intercept, " + ", ".join(FEATURES) + ")), sigma:")
     for name, beta in prior.members:

@@ -77,7 +77,10 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
     if not path.exists():
         with tempfile.TemporaryDirectory() as tmp:
             np.savez(path, **collect(Path(tmp)))
-    return dict(np.load(path))
+    blobs = dict(np.load(path))
+    if "sky_over_clip" not in blobs:
+        raise SystemExit(f"{path}: a blob collection from before the sun's sky measures; delete it to collect again")
+    return blobs
 
 
 def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair",  # clip_prior_fit.PAIR
@@ -93,7 +96,14 @@ def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str) -> Recover
     """The estimate's parameters for ``scene`` with the prior fitted on the other scenes'
     blobs, or None (the shipped prior) without a blob collection — for every benchmark that
     detects phone photos of the 28 scenes (``--holdout``)."""
-    return None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=scene))
+    return None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=scene), sun_ground_albedo=fit_ground_albedo(blobs, exclude=scene))
+
+
+def fit_ground_albedo(blobs: dict[str, np.ndarray], *, exclude: str) -> float:
+    """clip_prior_fit.fit_ground_albedo (imported here, as :func:`fit_prior`)."""
+    from clip_prior_fit import fit_ground_albedo as fit
+
+    return fit(blobs, exclude=exclude)
 
 
 def scene_paths() -> dict[str, Path]:
@@ -130,7 +140,8 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         reference: TruthReference = prepare_truth(truth, EvalParams())
         recover = RecoverParams(shrink=shrink, **(overrides or {}))
         if blobs is not None:
-            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target, power=weight_power))  # held_out_recover, with trials
+            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target, power=weight_power),  # held_out_recover, with trials
+                                          **{"sun_ground_albedo": fit_ground_albedo(blobs, exclude=name)} if "sun_ground_albedo" not in (overrides or {}) else {})
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"

@@ -34,7 +34,7 @@ from envlight.frame import (
     row_elevations,
     row_solid_angles,
 )
-from envlight.solar import clear_sky_direct, sky_horizontal_irradiance
+from envlight.solar import clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -385,11 +385,14 @@ class RecoverParams:
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
-    sun_sky_weight: a recognised sun's log gain is ``(1 − w) log g + w log g_clear``, ``w``
-        this, ``g_clear`` its clear-sky gain (:func:`clear_sky_gain`; the two estimates of
-        one sun combined in log space, as :func:`envlight.sun.cross_check` does with place
-        and time); 0: the prior alone.
+    sun_sky_weight: a recognised sun's log gain is ``(1 − w) log g + w log g_sky``, ``w``
+        this, ``g_sky`` its gain from the sky (:func:`sun_sky_gains`: the ground's, else the
+        clear sky's; the two estimates of one sun combined in log space, as
+        :func:`envlight.sun.cross_check` does with place and time); 0: the prior alone.
     sun_linke_turbidity: the Linke turbidity of that clear sky (2 very clear, 3 typical).
+    sun_ground_albedo: the ground's albedo in the direct beam read from the ground
+        (:func:`envlight.solar.ground_direct_ratio`); 0: the clear sky alone. Fitted:
+        ``benchmarks/clip_prior_fit.py`` (the 28 scenes' suns; held out by scene).
     sun_disc_radius_deg: the share of a sun's excess put into its disc is
         ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
         compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
@@ -407,8 +410,9 @@ class RecoverParams:
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
     sun_min_blue_sky: float = 0.4
-    sun_sky_weight: float = 0.5
+    sun_sky_weight: float = 0.75
     sun_linke_turbidity: float = 3.0
+    sun_ground_albedo: float = 0.0886
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -428,6 +432,7 @@ class RecoverParams:
         check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
         check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
         check_range("sun_linke_turbidity", self.sun_linke_turbidity, 1.0, 10.0)
+        check_range("sun_ground_albedo", self.sun_ground_albedo, 0.0, 1.0)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
             raise ParameterError(f"work_width={self.work_width!r} must be an integer >= 16")
@@ -441,9 +446,9 @@ class RecoverParams:
 class Estimate:
     """One blob's estimate: ``kind`` "sun" or "clipped"; ``gain`` ``E / E_clip``;
     ``irradiance_range`` the luminance bounds ``[E_clip, E_high]`` at full resolution (the
-    cues it used are ``blob.cues``); ``sky_gains``: for a sun whose gain combines the clear
-    sky's, ``{"prior_gain": …, "clear_sky_gain": …}`` (the prior's alone and
-    :func:`clear_sky_gain`), which its light's ``cues`` carry; else empty."""
+    cues it used are ``blob.cues``); ``sky_gains``: for a sun whose gain combines its sky's,
+    ``{"prior_gain": …, "clear_sky_gain": …[, "ground_gain": …]}`` (the prior's alone and
+    :func:`sun_sky_gains`), which its light's ``cues`` carry; else empty."""
 
     blob: Blob
     kind: str
@@ -492,7 +497,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     ``g = clip(exp(log g − shrink), 1, max_gain)`` of the prior (:func:`predicted_log_gain`).
     A blob's pixels (at full resolution) become ``L (1 + (g − 1) f)``, ``f`` their clipped
     fraction — except a recognised sun (see :class:`RecoverParams`), whose gain also takes
-    its clear-sky value (:func:`_sun_gain`, :func:`clear_sky_gain`): the share
+    its sky's value (:func:`_sun_gain`, :func:`sun_sky_gains`): the share
     ``s = min(1, (sun_disc_radius_deg / r)²)`` of its excess energy ``(g − 1) E_clip`` goes,
     in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
     spread over the blob as above. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
@@ -530,12 +535,9 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
             and b.cues["blue_sky_share"] >= params.sun_min_blue_sky):
         sun_index = top
-    sky_gains: dict[str, float] = {}
+    sun_gains: dict[str, float] = {}
     if sun_index is not None:
-        prior_gain = gains[top]
-        gains[top], clear = _sun_gain(small_image, b, prior_gain, measured[top], params, small_valid)
-        if clear is not None:
-            sky_gains = {"prior_gain": prior_gain, "clear_sky_gain": clear}
+        gains[top], sun_gains = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -551,43 +553,52 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
-                                  sky_gains=sky_gains if i == sun_index else {}))
+                                  sky_gains=sun_gains if i == sun_index else {}))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
-def clear_sky_gain(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0,
-                   valid: np.ndarray | None = None) -> float | None:
-    """The gain of a clipped sun's blob under a clear sky: ``g_clear = 1 + E_clear / E_clip``,
-    the blob holding its clipped measure ``E_clip`` (``measured``, luminance) plus the sun's
-    clear-sky irradiance ``E_clear = (DNI/DHI)(z) · E_sky,h``
-    (:func:`envlight.solar.clear_sky_direct`, Ineichen & Perez 2002, TL ``linke_turbidity``)
-    at the zenith angle ``z`` of the blob's sun centre (:func:`sun_centre`, elevation floored
-    at 0.5°), ``E_sky,h`` the photo's sky diffuse horizontal luminance irradiance outside the
-    blob (:func:`envlight.solar.sky_horizontal_irradiance`). Haze and cloud only lower the
-    direct beam, so it is an upper estimate. Domain: ``image``
-    ``(H, W, 3)`` linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: ≥ 1, or None
+def sun_sky_gains(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0, ground_albedo: float = 0.0,
+              valid: np.ndarray | None = None) -> dict[str, float]:
+    """A clipped sun's gains from the sky: ``g = 1 + (DNI/DHI) · E_sky,h / E_clip``, the blob
+    holding its clipped measure ``E_clip`` (``measured``, luminance) plus the sun's direct
+    irradiance, ``E_sky,h`` the photo's sky diffuse horizontal luminance irradiance outside the
+    blob (:func:`envlight.solar.sky_horizontal_irradiance`), at the elevation ``e`` of the
+    blob's :func:`sun_centre` (floored at 0.5°). "clear_sky_gain": ``DNI/DHI`` of a clear sky
+    (:func:`envlight.solar.clear_sky_direct`, Ineichen & Perez 2002, TL ``linke_turbidity``;
+    haze and cloud only lower the beam: an upper estimate); "ground_gain" (with
+    ``ground_albedo`` > 0 and a ground and sky to compare, ``log_ground_over_sky`` ≠ 0): the
+    lesser of that and ``DNI/DHI`` read from the ground (:func:`envlight.solar.ground_direct_ratio`,
+    albedo ``ground_albedo``): how much of the clear beam the haze left. Domain: ``image``
+    ``(H, W, 3)`` linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: gains ≥ 1, none
     when the sky or the measure is not positive (nothing to scale)."""
     exclude = np.zeros(image.shape[:2], dtype=bool)
     exclude[blob.rows, blob.cols] = True
     sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709))
-    elevation = math.degrees(math.asin(min(max(float(sun_centre(blob)[1]), -1.0), 1.0)))
-    clear, _, _ = clear_sky_direct(90.0 - max(elevation, 0.5), sky, linke_turbidity=linke_turbidity)
-    return None if clear is None or not measured > 0.0 else 1.0 + clear / measured
+    sin_elevation = max(float(sun_centre(blob)[1]), math.sin(math.radians(0.5)))
+    clear, _, _ = clear_sky_direct(90.0 - math.degrees(math.asin(min(sin_elevation, 1.0))), sky, linke_turbidity=linke_turbidity)
+    if clear is None or not measured > 0.0:
+        return {}
+    gains = {"clear_sky_gain": 1.0 + clear / measured}
+    if ground_albedo > 0.0 and blob.cues["log_ground_over_sky"] != 0.0:
+        ground = ground_direct_ratio(math.exp(blob.cues["log_ground_over_sky"]), sin_elevation, ground_albedo) * sky
+        gains["ground_gain"] = 1.0 + min(ground, clear) / measured
+    return gains
 
 
 def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, params: RecoverParams,
-              valid: np.ndarray | None) -> tuple[float, float | None]:
-    """A recognised sun's gain — the prior's ``gain`` and its :func:`clear_sky_gain`
-    combined in log space with weight ``sun_sky_weight``, within ``[1, max_gain]`` — and the
-    clear-sky gain (None, and the prior's gain kept, when the weight is 0 or the clear sky
-    has nothing to scale)."""
+              valid: np.ndarray | None) -> tuple[float, dict[str, float]]:
+    """A recognised sun's gain — the prior's ``gain`` and its sky's (:func:`sun_sky_gains`: the
+    ground's where it reads, else the clear sky's) combined in log space with weight
+    ``sun_sky_weight``, within ``[1, max_gain]`` — and the gains used, the prior's among them
+    (none, and the prior's gain kept, when the weight is 0 or the sky has nothing to scale)."""
     if params.sun_sky_weight <= 0.0:
-        return gain, None
-    clear = clear_sky_gain(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, valid=valid)
-    if clear is None:
-        return gain, None
-    log_gain = (1.0 - params.sun_sky_weight) * math.log(gain) + params.sun_sky_weight * math.log(clear)
-    return min(max(math.exp(log_gain), 1.0), params.max_gain), clear
+        return gain, {}
+    gains = sun_sky_gains(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, ground_albedo=params.sun_ground_albedo, valid=valid)
+    if not gains:
+        return gain, {}
+    sky = gains.get("ground_gain", gains["clear_sky_gain"])
+    log_gain = (1.0 - params.sun_sky_weight) * math.log(gain) + params.sun_sky_weight * math.log(sky)
+    return min(max(math.exp(log_gain), 1.0), params.max_gain), {"prior_gain": gain} | gains
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -648,7 +659,7 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     in luminance (low: ``Σ Y Ω`` of the photo's own pixels, the clipped measure — for a sun's
     light, its whole blob's, at most the estimate; high: low plus the added energy scaled to
     the estimate's upper bound), the dominant estimate's ``cues`` (its gain among them, and
-    a sun's ``prior_gain`` and ``clear_sky_gain`` when they were combined) and
+    a sun's ``prior_gain``, ``clear_sky_gain`` and ``ground_gain`` when they were combined) and
     ``kind`` "sun" for a recognised sun's light; a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
     ``luma``: ``(H, W)`` luminance of the image before and after the estimate."""

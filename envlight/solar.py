@@ -288,3 +288,16 @@ def clear_sky_direct(zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0
     if not (dhi > 0.0 and sky_y > 0.0 and math.isfinite(sky_y)):
         return None, dni, dhi
     return dni / dhi * sky_y, dni, dhi
+
+
+def ground_direct_ratio(ground_over_sky: float, sin_elevation: float, albedo: float) -> float:
+    """The sun's direct normal over the sky's diffuse horizontal irradiance read from the
+    ground: a Lambertian ground of albedo ``ρ`` under a sky of uniform radiance ``L_s``
+    (``DHI = π L_s``) and the sun's beam at elevation ``e`` has radiance
+    ``L_g = ρ (DNI sin e + DHI) / π``, so ``L_g / L_s = ρ (1 + (DNI/DHI) sin e)`` and
+    ``DNI/DHI = (L_g / (ρ L_s) − 1) / sin e`` (the "1 + direct/diffuse · sin(elevation)"
+    of a sunlit floor; the ground in a sun's shadow or under haze reads less). Domain:
+    ``ground_over_sky`` = ``L_g / L_s`` ≥ 0, ``sin_elevation`` in (0, 1] (floored at
+    sin 0.5°), ``albedo`` > 0; range ≥ 0 (0 when the ground is no brighter than the sky
+    alone would light it)."""
+    return max(ground_over_sky / albedo - 1.0, 0.0) / max(sin_elevation, math.sin(math.radians(0.5)))

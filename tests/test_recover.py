@@ -85,10 +85,11 @@ def test_a_clipped_sun_is_found_with_its_energy_in_range(label: str, scene_args:
     true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * omega)) * exposure_scale(scene, capture)
     low, high = sun.irradiance_range
     assert low <= true <= high
-    # within the prior's own held-out 1σ of the truth: the shipped estimate (prior and clear
-    # sky) measured 1.25× (near the zenith, mean metering) to 2.9× (half behind a building,
-    # geometric), 2026-12-18 — it leans high for this synthetic sun, 4× the sky's diffuse
-    # irradiance where a clear sky's is ~10
+    # within the prior's own held-out 1σ of the truth: the shipped estimate (prior, clear sky
+    # and ground) measured 1.64× (near the zenith, mean metering) to 2.98× (half behind a
+    # building, geometric), 2026-12-18 — it leans high for this synthetic sun, 4× the sky's
+    # diffuse irradiance where a clear sky's is ~10, over a ground whiter (albedo 0.1–0.3)
+    # than the fitted 0.0886, so the ground reads the clear sky's beam
     assert abs(math.log(sun.gain * low / true)) <= PRIOR.sigma
 
 
@@ -102,7 +103,7 @@ def clear_sky_ratio(elevation_deg: float) -> float:
 @pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
 def test_a_clear_sky_sun_keeps_its_truth_in_range(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
     """The same cases with the sun a clear sky has (:func:`clear_sky_ratio`, ~10× the
-    diffuse irradiance): the estimate measured 0.41× (at the horizon, mean metering) to 2.5×
+    diffuse irradiance): the estimate measured 0.62× (at the horizon, mean metering) to 2.66×
     (half behind a building, geometric) the truth, 2026-12-18: within the prior's 1σ, and the
     truth inside the range."""
     scene, _ = sunny_scene(**scene_args, sun_over_sky=clear_sky_ratio(scene_args.get("sun_elevation_deg", 40.0)))
@@ -220,7 +221,8 @@ def test_bad_parameters_name_themselves() -> None:
     from envlight.errors import ParameterError
 
     for bad in ({"method": "magic"}, {"max_gain": 0.5}, {"shrink": -1.0}, {"sun_core_deg": 0.0}, {"range_sigmas": math.nan},
-                {"sun_min_blue_sky": 1.5}, {"sun_sky_weight": -0.1}, {"sun_sky_weight": math.nan}, {"sun_linke_turbidity": 0.5}):
+                {"sun_min_blue_sky": 1.5}, {"sun_sky_weight": -0.1}, {"sun_sky_weight": math.nan}, {"sun_linke_turbidity": 0.5},
+                {"sun_ground_albedo": -0.1}, {"sun_ground_albedo": 1.5}, {"sun_ground_albedo": math.nan}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             RecoverParams(**bad)  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="recover"):
@@ -466,40 +468,74 @@ def test_blue_sky_share_ignores_exposure_and_heading(seed: int, stops: int, roll
     assert blue_sky_share(np.roll(image, roll, axis=1), np.roll(clipped, roll, axis=1)) == pytest.approx(share, rel=rtol(np.float64))
 
 
-def test_clear_sky_gain_scales_the_sky_by_the_clear_sky_ratio() -> None:
-    """``g = 1 + (DNI/DHI)(z) · E_sky,h / E_clip``: under a uniform sky of radiance 1 the
+def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:
+    """``g = 1 + (DNI/DHI) · E_sky,h / E_clip``: under a uniform sky of radiance 1 the
     diffuse horizontal irradiance is π (∫ cos θ dω over the hemisphere) less the blob's
-    part; the ratio is Ineichen–Perez's at the blob's elevation."""
-    from envlight.recover import clear_sky_gain
+    part; the clear sky's ratio is Ineichen–Perez's at the blob's elevation, the ground's
+    ``(G / (ρ · 1) − 1) / sin e`` for a ground of radiance ``G`` (at most the clear sky's)."""
+    from envlight.recover import sun_sky_gains
     from envlight.solar import ineichen_perez
 
     h, w = 128, 256
-    sky = np.where((np.arange(h) < h // 2)[:, None, None], np.float32(1.0), np.float32(0.0)) * np.ones((h, w, 3), np.float32)
+    upper = (np.arange(h) < h // 2)[:, None, None]
     clipped = np.zeros((h, w), np.float32)
     clipped[20:23, 100:103] = 1.0  # a small clipped blob at about 60° elevation
-    (blob,) = clipped_blobs(sky, clipped, min_share=0.0)
-    measured = 0.01
-    gain = clear_sky_gain(sky, blob, measured)
-    elevation = math.degrees(math.asin(sun_centre(blob)[1]))
-    _, dni, dhi = ineichen_perez(90.0 - elevation)
-    assert gain == pytest.approx(1.0 + dni / dhi * math.pi / measured, rel=1e-2)  # the blob's 9 pixels: < 1 % of π
-    assert clear_sky_gain(sky, blob, 0.0) is None
-    assert clear_sky_gain(np.zeros_like(sky), blob, measured) is None  # no sky to scale
+    measured, albedo = 0.01, 0.1
+
+    def gains(ground: float, **kwargs: float) -> dict[str, float]:
+        image = np.where(upper, np.float32(1.0), np.float32(ground)) * np.ones((h, w, 3), np.float32)
+        (blob,) = clipped_blobs(image, clipped, min_share=0.0)
+        return sun_sky_gains(image, blob, measured, **kwargs), image, blob
+
+    found, sky, blob = gains(0.0)
+    sin_e = sun_centre(blob)[1]
+    _, dni, dhi = ineichen_perez(90.0 - math.degrees(math.asin(sin_e)))
+    clear = 1.0 + dni / dhi * math.pi / measured
+    assert found == {"clear_sky_gain": pytest.approx(clear, rel=1e-2)}  # the blob's 9 pixels: < 1 % of π; albedo 0: no ground gain
+    assert sun_sky_gains(sky, blob, 0.0) == {}
+    assert sun_sky_gains(np.zeros_like(sky), blob, measured) == {}  # no sky to scale
     holes = sky.copy()
     holes[5, 5] = np.nan
-    assert clear_sky_gain(holes, blob, measured) is None  # a non-finite sky says nothing
-    assert clear_sky_gain(sky, blob, measured, linke_turbidity=6.0) < gain  # haze lowers the direct beam
+    assert sun_sky_gains(holes, blob, measured) == {}  # a non-finite sky says nothing
+    assert sun_sky_gains(sky, blob, measured, linke_turbidity=6.0)["clear_sky_gain"] < found["clear_sky_gain"]  # haze lowers the beam
+    # a ground lit by a beam of DNI/DHI = 2: G = ρ (1 + 2 sin e)
+    hazy, _, _ = gains(albedo * (1.0 + 2.0 * sin_e), ground_albedo=albedo)
+    assert hazy["ground_gain"] == pytest.approx(1.0 + 2.0 * math.pi / measured, rel=1e-2)
+    assert hazy["clear_sky_gain"] == pytest.approx(clear, rel=1e-2)
+    bright, _, _ = gains(albedo * (1.0 + 1e3 * sin_e), ground_albedo=albedo)
+    assert bright["ground_gain"] == pytest.approx(bright["clear_sky_gain"], rel=rtol(np.float64))  # the clear sky bounds it
+    dark, _, _ = gains(0.5 * albedo, ground_albedo=albedo)
+    assert dark["ground_gain"] == 1.0  # a ground the sky alone lights: no direct beam
+    assert "ground_gain" not in gains(albedo, ground_albedo=0.0)[0]
 
 
-def test_a_sun_combines_the_prior_and_the_clear_sky_in_log_space() -> None:
+def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:
+    """The sunny scene with its ground darkened fivefold (a beam the haze took): the sun's
+    gain follows the ground down; with the ground's albedo 0 it is the clear sky's."""
+    scene, _ = sunny_scene()
+    sunlit = recover_clipped(*photo_of(scene, MEAN))
+    hazy_scene = scene.copy()
+    hazy_scene[scene.shape[0] // 2:] *= np.float32(0.2)
+    photo, clipped = photo_of(hazy_scene, MEAN)
+    ((hazy,), (clear,), (bright,)) = ([e for e in r.estimates if e.kind == "sun"]
+                                      for r in (recover_clipped(photo, clipped), recover_clipped(photo, clipped, RecoverParams(sun_ground_albedo=0.0)), sunlit))
+    assert hazy.sky_gains["ground_gain"] < 0.5 * hazy.sky_gains["clear_sky_gain"]
+    assert hazy.gain < 0.7 * clear.gain and "ground_gain" not in clear.sky_gains
+    assert bright.sky_gains["ground_gain"] > 2.0 * hazy.sky_gains["ground_gain"]
+
+
+def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
     scene, _ = sunny_scene()
     photo, clipped = photo_of(scene, MEAN)
     (sun,) = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
     prior_gain, clear = sun.sky_gains["prior_gain"], sun.sky_gains["clear_sky_gain"]
-    assert sun.gain == pytest.approx(math.sqrt(prior_gain * clear), rel=rtol(np.float64))
+    sky, weight = sun.sky_gains.get("ground_gain", clear), RecoverParams().sun_sky_weight
+    assert sky <= clear
+    assert sun.gain == pytest.approx(prior_gain ** (1.0 - weight) * sky**weight, rel=rtol(np.float64))
     (alone,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_sky_weight=0.0)).estimates if e.kind == "sun"]
     assert not alone.sky_gains and alone.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
     assert all(not e.sky_gains for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
     key = next(light for light in detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]["lights"] if light.get("kind") == "sun")
     assert key["cues"]["prior_gain"] == pytest.approx(prior_gain, rel=1e-3) and key["cues"]["clear_sky_gain"] == pytest.approx(clear, rel=1e-3)
+    assert key["cues"].get("ground_gain") == (pytest.approx(sun.sky_gains["ground_gain"], rel=1e-3) if "ground_gain" in sun.sky_gains else None)

@@ -118,6 +118,35 @@ def test_ineichen_perez_values_and_invariants() -> None:
 # --------------------------------------------------------------------------- heading convention
 
 
+def test_ground_direct_ratio_inverts_a_lambertian_ground() -> None:
+    """``L_g / L_s = ρ (1 + (DNI/DHI) sin e)`` (a Lambertian ground under a uniform sky and
+    the sun's beam), solved for DNI/DHI; values worked by hand."""
+    from envlight.solar import ground_direct_ratio
+
+    assert ground_direct_ratio(0.1 * (1.0 + 4.0 * 0.5), 0.5, 0.1) == pytest.approx(4.0)  # 0.3 = 0.1 (1 + 4 · 0.5)
+    assert ground_direct_ratio(0.45, 1.0, 0.09) == pytest.approx(4.0)  # the sun at the zenith: 0.45 / 0.09 − 1
+    assert ground_direct_ratio(0.09, 0.7, 0.09) == 0.0  # the sky alone lights the ground that bright: no beam
+    assert ground_direct_ratio(0.01, 0.7, 0.09) == 0.0  # darker still (shade, haze): never negative
+    assert ground_direct_ratio(0.0, 0.7, 0.09) == 0.0
+    low = math.sin(math.radians(0.5))
+    assert ground_direct_ratio(0.2, 0.0, 0.1) == pytest.approx(1.0 / low)  # the elevation floored at 0.5°
+    assert ground_direct_ratio(0.2, -0.3, 0.1) == pytest.approx(1.0 / low)
+    assert math.isinf(ground_direct_ratio(math.inf, 0.5, 0.1))
+    assert math.isnan(ground_direct_ratio(math.nan, 0.5, 0.1))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.02, 0.5), st.floats(0.0, 30.0), st.floats(1.0, 89.0), st.floats(1.0, 4.0))
+def test_ground_direct_ratio_round_trips_and_is_monotone(albedo: float, ratio: float, elevation: float, factor: float) -> None:
+    from envlight.solar import ground_direct_ratio
+
+    sin_e = math.sin(math.radians(elevation))
+    ground = albedo * (1.0 + ratio * sin_e)
+    assert ground_direct_ratio(ground, sin_e, albedo) == pytest.approx(ratio, rel=1e-9, abs=1e-9)
+    assert ground_direct_ratio(ground * factor, sin_e, albedo) >= ground_direct_ratio(ground, sin_e, albedo)  # a brighter ground, more beam
+    assert ground_direct_ratio(ground, sin_e, albedo * factor) <= ground_direct_ratio(ground, sin_e, albedo) + 1e-12  # a whiter ground, less
+
+
 def test_compass_convention_image_right_is_clockwise() -> None:
     """Heading 0 (north at the centre): the image's right (+X, azimuth +90°) is east."""
     east = azimuth_elevation_to_direction(math.radians(90.0), 0.0)
