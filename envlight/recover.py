@@ -34,7 +34,7 @@ from envlight.frame import (
     row_elevations,
     row_solid_angles,
 )
-from envlight.solar import clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance
+from envlight.solar import GROUND_ALBEDO, clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -391,8 +391,8 @@ class RecoverParams:
         :func:`envlight.sun.cross_check` does with place and time); 0: the prior alone.
     sun_linke_turbidity: the Linke turbidity of that clear sky (2 very clear, 3 typical).
     sun_ground_albedo: the ground's albedo in the direct beam read from the ground
-        (:func:`envlight.solar.ground_direct_ratio`); 0: the clear sky alone. Fitted:
-        ``benchmarks/clip_prior_fit.py`` (the 28 scenes' suns; held out by scene).
+        (:func:`envlight.solar.ground_direct_ratio`; fitted,
+        :data:`envlight.solar.GROUND_ALBEDO`); 0: the clear sky alone.
     sun_disc_radius_deg: the share of a sun's excess put into its disc is
         ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
         compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
@@ -412,7 +412,7 @@ class RecoverParams:
     sun_min_blue_sky: float = 0.4
     sun_sky_weight: float = 0.75
     sun_linke_turbidity: float = 3.0
-    sun_ground_albedo: float = 0.0886
+    sun_ground_albedo: float = GROUND_ALBEDO
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32

@@ -290,6 +290,13 @@ def clear_sky_direct(zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0
     return dni / dhi * sky_y, dni, dhi
 
 
+#: The ground's effective albedo in :func:`ground_direct_ratio` (shadows, dark surfaces and
+#: the sky's non-uniformity folded in): fitted by ``benchmarks/clip_prior_fit.py`` on the
+#: clipped suns of the 28 real scenes × 8 captures (RMS of the log gain; held out by scene
+#: 0.085–0.096).
+GROUND_ALBEDO = 0.0886
+
+
 def ground_direct_ratio(ground_over_sky: float, sin_elevation: float, albedo: float) -> float:
     """The sun's direct normal over the sky's diffuse horizontal irradiance read from the
     ground: a Lambertian ground of albedo ``ρ`` under a sky of uniform radiance ``L_s``

@@ -35,7 +35,15 @@ from envlight.frame import (
     direction_to_pixel,
 )
 from envlight.rig import light_to_dict, round_sig
-from envlight.solar import METHODS, SolarPosition, clear_sky_direct, sky_horizontal_irradiance, solar_position
+from envlight.solar import (
+    GROUND_ALBEDO,
+    METHODS,
+    SolarPosition,
+    clear_sky_direct,
+    ground_direct_ratio,
+    sky_horizontal_irradiance,
+    solar_position,
+)
 
 # --------------------------------------------------------------------------- orientation
 
@@ -63,17 +71,23 @@ def panorama_direction(position: SolarPosition, heading_deg: float) -> np.ndarra
 
 
 def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0,
-                         linke_turbidity: float = 3.0, estimate: str = "geometric-mean") -> tuple[float | None, float | None, float, float]:
+                         linke_turbidity: float = 3.0, estimate: str = "geometric-mean",
+                         ground_ratio: float | None = None) -> tuple[float | None, float | None, float, float]:
     """A clipped sun's irradiance from its two bounds (step 3 of :func:`apply_sun`): the
     clipped measurement ``lower`` and the clear-sky value ``E_clear = (DNI/DHI)(z) · E_sky,h``
     (:func:`envlight.solar.clear_sky_direct`: Ineichen & Perez 2002 times the sky's measured
-    diffuse horizontal luminance irradiance ``sky_y``). ``estimate`` "geometric-mean":
+    diffuse horizontal luminance irradiance ``sky_y``) — or, given ``ground_ratio`` (the
+    DNI/DHI the ground reads, :func:`envlight.solar.ground_direct_ratio`), the lesser of that
+    and ``ground_ratio · E_sky,h`` (haze lowers the beam). ``estimate`` "geometric-mean":
     ``sqrt(lower · E_clear)``; "clear-sky": ``E_clear``. Domain: ``lower``, ``sky_y`` ≥ 0 in
-    the panorama's units, zenith in degrees. Returns ``(estimate, E_clear, DNI, DHI)``; the
-    first two None when DHI or ``sky_y`` is 0 (no clear-sky ratio to scale)."""
+    the panorama's units, zenith in degrees, ``ground_ratio`` ≥ 0. Returns ``(estimate,
+    E_clear, DNI, DHI)``; the first two None when DHI or ``sky_y`` is 0 (no clear-sky ratio
+    to scale)."""
     upper, dni, dhi = clear_sky_direct(zenith_deg, sky_y, altitude_m=altitude_m, linke_turbidity=linke_turbidity)
     if upper is None:
         return None, None, dni, dhi
+    if ground_ratio is not None:
+        upper = min(upper, ground_ratio * sky_y)
     return (math.sqrt(max(lower, 0.0) * upper) if estimate == "geometric-mean" else upper), upper, dni, dhi
 
 
@@ -108,6 +122,10 @@ class SunParams:
         measured energy, is only a lower bound.
     estimate: "geometric-mean" (default) — ``sqrt(E_clipped · E_clear)``, the log-space
         midpoint of the two bounds; "clear-sky" — the clear-sky value itself.
+    ground_albedo: for a sun whose estimate carries the ground-against-sky cue (envlight.recover),
+        ``E_clear`` is at most what the ground reads at the true elevation
+        (:func:`envlight.solar.ground_direct_ratio` with this albedo; fitted,
+        :data:`envlight.solar.GROUND_ALBEDO`); 0: the clear sky alone.
     """
 
     method: str = "meeus1998"
@@ -116,6 +134,7 @@ class SunParams:
     linke_turbidity: float = 3.0
     min_clipped_fraction: float = 0.5
     estimate: str = "geometric-mean"
+    ground_albedo: float = GROUND_ALBEDO
 
     def __post_init__(self) -> None:
         check_choice("method", self.method, METHODS)
@@ -124,6 +143,7 @@ class SunParams:
         check_range("tolerance_deg", self.tolerance_deg, 0.0, 180.0, open_low=True)
         check_range("linke_turbidity", self.linke_turbidity, 1.0, 10.0)
         check_range("min_clipped_fraction", self.min_clipped_fraction, 0.0, 1.0)
+        check_range("ground_albedo", self.ground_albedo, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -358,12 +378,17 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
     sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
     prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
     lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
+    ground_over_sky = (sun.cues or {}).get("log_ground_over_sky", 0.0)  # recover's scene cue; 0: no ground against sky
+    ground = (ground_direct_ratio(math.exp(ground_over_sky), math.cos(math.radians(position.zenith_deg)), params.ground_albedo)
+              if ground_over_sky != 0.0 and params.ground_albedo > 0.0 else None)
     energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)), altitude_m=altitude_m,
-                                                   linke_turbidity=params.linke_turbidity, estimate=params.estimate)
+                                                   linke_turbidity=params.linke_turbidity, estimate=params.estimate, ground_ratio=ground)
     colour = np.asarray(sun.color_rgb, dtype=np.float64)
     colour_y = float(np.dot(colour, LUMA_REC709))
     model: dict[str, Any] = {"model": "ineichen-perez-2002", "dni_w_m2": round_sig(dni, 5), "dhi_w_m2": round_sig(dhi, 5),
                              "sky_horizontal_irradiance": [round_sig(float(c)) for c in sky]}
+    if ground is not None:
+        model["ground_dni_over_dhi"] = round_sig(ground, 5)
     found: dict[str, Any] = {"sky_model": model}
     if energy is None or upper is None or not colour_y > 0.0:
         return {}, found

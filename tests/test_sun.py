@@ -147,6 +147,26 @@ def test_ground_direct_ratio_round_trips_and_is_monotone(albedo: float, ratio: f
     assert ground_direct_ratio(ground, sin_e, albedo * factor) <= ground_direct_ratio(ground, sin_e, albedo) + 1e-12  # a whiter ground, less
 
 
+@pytest.mark.parametrize("field, bad", [("ground_albedo", -0.1), ("ground_albedo", 1.5), ("ground_albedo", math.nan),
+                                        ("linke_turbidity", 0.5), ("min_clipped_fraction", 2.0), ("tolerance_deg", 0.0)])
+def test_bad_sun_params_are_parameter_errors(field: str, bad: float) -> None:
+    with pytest.raises(ParameterError, match=field):
+        SunParams(**{field: bad})
+
+
+def test_sky_model_takes_the_lesser_of_the_clear_sky_and_the_ground() -> None:
+    from envlight.solar import clear_sky_direct
+    from envlight.sun import sky_model_irradiance
+
+    clear, dni, dhi = clear_sky_direct(40.0, 2.0)
+    assert sky_model_irradiance(0.5, 40.0, 2.0) == (pytest.approx(math.sqrt(0.5 * clear)), pytest.approx(clear), dni, dhi)
+    hazy = sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=1.5)  # the ground reads DNI/DHI 1.5 of the clear sky's ~9
+    assert hazy[1] == pytest.approx(3.0) and hazy[0] == pytest.approx(math.sqrt(1.5))
+    assert sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=1e3)[1] == pytest.approx(clear)  # never above the clear sky
+    assert sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=0.0)[:2] == (0.0, 0.0)  # a ground the sky alone lights: no beam
+    assert sky_model_irradiance(0.5, 40.0, 0.0, ground_ratio=1.5)[:2] == (None, None)  # no sky to scale
+
+
 def test_compass_convention_image_right_is_clockwise() -> None:
     """Heading 0 (north at the centre): the image's right (+X, azimuth +90°) is east."""
     east = azimuth_elevation_to_direction(math.radians(90.0), 0.0)
@@ -398,7 +418,7 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    # measured 0.1168 without and 0.1167 with metadata (256 normals, the shipped prior, so
+    # measured 0.1171 without and 0.1167 with metadata (256 normals, the shipped prior, so
     # in-sample; clipped measure alone: 0.40; with the prior before the blue-sky cue 0.147
     # and 0.139): the combination costs nothing
     assert without < 0.2 and with_metadata < 0.2
@@ -415,6 +435,12 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     assert check["irradiance"] == pytest.approx(math.sqrt(check["prior_irradiance"] * check["sky_model_irradiance"]), rel=1e-3)
     assert check["agree"] == (low <= check["sky_model_irradiance"] <= high)
     assert tagged["lights"][tagged["sun"]["light_index"]]["irradiance_source"] == "sky-model"
+    # the ground, read at the true elevation (8°), allows more beam than the clear sky (13.7
+    # against 11.8, measured): the clear sky bounds it
+    model = tagged["sun"]["sky_model"]
+    sky_y = float(np.dot(model["sky_horizontal_irradiance"], LUMA_REC709))
+    assert model["ground_dni_over_dhi"] > model["dni_over_dhi"]
+    assert model["clear_sky_irradiance"] == pytest.approx(model["dni_over_dhi"] * sky_y, rel=1e-3)
 
 
 # --------------------------------------------------------------------------- merged brackets
