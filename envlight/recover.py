@@ -393,6 +393,10 @@ class RecoverParams:
     sun_ground_albedo: the ground's albedo in the direct beam read from the ground
         (:func:`envlight.solar.ground_direct_ratio`; fitted,
         :data:`envlight.solar.GROUND_ALBEDO`); 0: the clear sky alone.
+    sun_others_max_gain: with a sun recognised, every other blob's gain is at most this:
+        a sunny photo's other clipped areas are its sky, clouds and sunlit surfaces, a few
+        times the clip (true gains 1–4 on the 28 scenes' sunny photos) where the prior,
+        fitted on lamps and windows too, gives them 6–20×; 1 keeps their clipped measure.
     sun_disc_radius_deg: the share of a sun's excess put into its disc is
         ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
         compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
@@ -413,6 +417,7 @@ class RecoverParams:
     sun_sky_weight: float = 0.75
     sun_linke_turbidity: float = 3.0
     sun_ground_albedo: float = GROUND_ALBEDO
+    sun_others_max_gain: float = 1.0
     sun_core_deg: float = 0.5
     sun_disc_radius_deg: float = 10.0
     max_blobs: int = 32
@@ -433,6 +438,7 @@ class RecoverParams:
         check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
         check_range("sun_linke_turbidity", self.sun_linke_turbidity, 1.0, 10.0)
         check_range("sun_ground_albedo", self.sun_ground_albedo, 0.0, 1.0)
+        check_range("sun_others_max_gain", self.sun_others_max_gain, 1.0, 1e8)
         check_range("sun_core_deg", self.sun_core_deg, 0.0, 10.0, open_low=True)
         if not isinstance(self.work_width, int) or self.work_width < 16:
             raise ParameterError(f"work_width={self.work_width!r} must be an integer >= 16")
@@ -500,7 +506,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     its sky's value (:func:`_sun_gain`, :func:`sun_sky_gains`): the share
     ``s = min(1, (sun_disc_radius_deg / r)²)`` of its excess energy ``(g − 1) E_clip`` goes,
     in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
-    spread over the blob as above. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
+    spread over the blob as above; the other blobs' gains are then at most
+    ``sun_others_max_gain``. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
     its partly clipped pixels). Domain: ``image`` ``(H, W, 3)`` finite ≥ 0 with clip level
     1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
@@ -538,12 +545,14 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     sun_gains: dict[str, float] = {}
     if sun_index is not None:
         gains[top], sun_gains = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
+    if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
+        gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
-        share = _disc_share(blob, params) if kind == "sun" else 0.0
+        share = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2) if kind == "sun" else 0.0  # into its disc
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
@@ -624,12 +633,6 @@ def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], cl
     order = np.argsort(assigned, kind="stable")
     bounds = np.searchsorted(assigned[order], np.arange(len(blobs) + 2))
     return [(rows[order[bounds[i]:bounds[i + 1]]], cols[order[bounds[i]:bounds[i + 1]]]) for i in range(1, len(blobs) + 1)]
-
-
-def _disc_share(blob: Blob, params: RecoverParams) -> float:
-    """The share of a sun blob's added energy that goes into its disc,
-    ``min(1, (sun_disc_radius_deg / r)²)``."""
-    return min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2)
 
 
 def sun_centre(blob: Blob) -> tuple[float, float, float]:

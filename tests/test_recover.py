@@ -222,7 +222,8 @@ def test_bad_parameters_name_themselves() -> None:
 
     for bad in ({"method": "magic"}, {"max_gain": 0.5}, {"shrink": -1.0}, {"sun_core_deg": 0.0}, {"range_sigmas": math.nan},
                 {"sun_min_blue_sky": 1.5}, {"sun_sky_weight": -0.1}, {"sun_sky_weight": math.nan}, {"sun_linke_turbidity": 0.5},
-                {"sun_ground_albedo": -0.1}, {"sun_ground_albedo": 1.5}, {"sun_ground_albedo": math.nan}):
+                {"sun_ground_albedo": -0.1}, {"sun_ground_albedo": 1.5}, {"sun_ground_albedo": math.nan},
+                {"sun_others_max_gain": 0.5}, {"sun_others_max_gain": math.nan}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             RecoverParams(**bad)  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="recover"):
@@ -507,6 +508,28 @@ def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:
     dark, _, _ = gains(0.5 * albedo, ground_albedo=albedo)
     assert dark["ground_gain"] == 1.0  # a ground the sky alone lights: no direct beam
     assert "ground_gain" not in gains(albedo, ground_albedo=0.0)[0]
+
+
+def test_a_sunny_photo_keeps_its_other_clipped_areas_measured() -> None:
+    """A bright cloud clipped beside the sun: with a sun recognised it keeps its clipped
+    measure (gain 1; a sunny photo's other clipped areas — sky, clouds, sunlit walls — are a
+    few times the clip, where the prior gives them 6–20×); without the cap it gets the
+    prior's gain, and the sun's own gain is the same either way."""
+    scene, _ = sunny_scene()
+    h, w = scene.shape[:2]
+    cloud = np.linalg.norm(pixel_to_direction(np.arange(w)[None, :], np.arange(h)[:, None], w, h)
+                           - azimuth_elevation_to_direction(np.radians(-90.0), np.radians(30.0)), axis=-1) < np.radians(4.0)
+    scene = np.where(cloud[:, :, None], np.float32(40.0), scene).astype(np.float32)
+    photo, clipped = photo_of(scene, MEAN)
+    capped, free = (recover_clipped(photo, clipped, params) for params in (RecoverParams(), RecoverParams(sun_others_max_gain=1e4)))
+    kinds = [e.kind for e in capped.estimates]
+    assert kinds.count("sun") == 1 and len(kinds) >= 2
+    for kept, prior in zip(capped.estimates, free.estimates, strict=True):
+        if kept.kind == "sun":
+            assert kept.gain == pytest.approx(prior.gain, rel=rtol(np.float64))
+        else:
+            assert kept.gain == 1.0 and prior.gain > 2.0
+    assert np.all(capped.image[~(capped.owner > 0)] == photo[~(capped.owner > 0)])
 
 
 def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:
