@@ -231,3 +231,19 @@ def angular_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
     cross = np.sqrt((ay * bz - az * by) ** 2 + (az * bx - ax * bz) ** 2 + (ax * by - ay * bx) ** 2)
     return np.degrees(np.arctan2(cross, ax * bx + ay * by + az * bz))
+
+
+def small_circle_centre(points: np.ndarray, weights: np.ndarray, *, min_points: int = 8) -> np.ndarray | None:
+    """Centre of the small circle through unit vectors ``points`` ``(N, 3)``: the plane
+    ``n · p = 1`` fitted by weighted least squares (a small circle of angular radius ``ρ``
+    about ``c`` is the plane ``c · p = cos ρ``), ``c = n / |n|``. Returns None for fewer than
+    ``min_points`` points, a degenerate fit or a circle wider than a hemisphere (``c · p`` ≤ 0
+    on average). Domain: unit vectors, weights ≥ 0; range: a unit vector or None."""
+    if points.shape[0] < min_points:
+        return None
+    sw = np.sqrt(np.asarray(weights, dtype=np.float64))[:, None]
+    normal, *_ = np.linalg.lstsq(points * sw, sw[:, 0], rcond=None)
+    norm = float(np.linalg.norm(normal))
+    if not np.isfinite(norm) or norm <= 1.0:  # |n| = 1 / cos ρ ≥ 1 for any circle smaller than a hemisphere
+        return None
+    return normal / norm

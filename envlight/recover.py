@@ -33,6 +33,7 @@ from envlight.frame import (
     pixel_to_direction,
     row_elevations,
     row_solid_angles,
+    small_circle_centre,
 )
 from envlight.solar import GROUND_ALBEDO, clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance
 
@@ -52,7 +53,7 @@ RING_RADIUS = 0.5
 #: Luminance floor of the log cues (clip level 1).
 LOG_FLOOR = 1e-4
 #: Unclipped edge pixels at least this bright (clip level 1) trace an iso-luminance
-#: contour of the blob (:func:`small_circle_centre`); darker ones are an occluding edge.
+#: contour of the blob (:func:`envlight.frame.small_circle_centre`); darker ones are an occluding edge.
 CONTOUR_LUMINANCE = 0.5
 #: A blob wider than this (a hemisphere) is the scene itself, not a light: nothing to scale it against.
 MAX_BLOB_SR = 2.0 * math.pi
@@ -89,22 +90,6 @@ class Blob:
 
     def feature_vector(self) -> np.ndarray:
         return np.array([self.cues[name] for name in FEATURES], dtype=np.float64)
-
-
-def small_circle_centre(points: np.ndarray, weights: np.ndarray, *, min_points: int = 8) -> np.ndarray | None:
-    """Centre of the small circle through unit vectors ``points`` ``(N, 3)``: the plane
-    ``n · p = 1`` fitted by weighted least squares (a small circle of angular radius ``ρ``
-    about ``c`` is the plane ``c · p = cos ρ``), ``c = n / |n|``. Returns None for fewer than
-    ``min_points`` points, a degenerate fit or a circle wider than a hemisphere (``c · p`` ≤ 0
-    on average). Domain: unit vectors, weights ≥ 0; range: a unit vector or None."""
-    if points.shape[0] < min_points:
-        return None
-    sw = np.sqrt(np.asarray(weights, dtype=np.float64))[:, None]
-    normal, *_ = np.linalg.lstsq(points * sw, sw[:, 0], rcond=None)
-    norm = float(np.linalg.norm(normal))
-    if not np.isfinite(norm) or norm <= 1.0:  # |n| = 1 / cos ρ ≥ 1 for any circle smaller than a hemisphere
-        return None
-    return normal / norm
 
 
 def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32, min_share: float = MIN_MEASURED_SHARE,
@@ -309,7 +294,7 @@ def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.n
 
 def _contour_centre(edge: np.ndarray, top: int, window_cols: np.ndarray, shape: tuple[int, int], core: np.ndarray,
                     radius_deg: float) -> np.ndarray | None:
-    """:func:`small_circle_centre` of the ``edge`` pixels of a blob's window (rows from
+    """:func:`envlight.frame.small_circle_centre` of the ``edge`` pixels of a blob's window (rows from
     ``top``, panorama columns ``window_cols``, panorama ``shape``), or None — also when the
     centre lies farther than the blob's radius (at least 1°) from its ``core`` direction:
     then the edge is not a disc's contour."""
@@ -397,9 +382,9 @@ class RecoverParams:
         a sunny photo's other clipped areas are its sky, clouds and sunlit surfaces, a few
         times the clip (true gains 1–4 on the 28 scenes' sunny photos) where the prior,
         fitted on lamps and windows too, gives them 6–20×; 1 keeps their clipped measure.
-    sun_disc_radius_deg: the share of a sun's excess put into its disc is
-        ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r``: all of it for a
-        compact blob, less for a clipped sky around the sun (whose energy is not all the sun's).
+    sun_disc_radius_deg: the share of a sun's excess put into its disc is at least
+        ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r`` (all of it for a
+        compact blob) and at least its sky's direct beam's, ``(g_sky − 1) / (g − 1)``.
     max_blobs: only this many blobs (the most energetic) are estimated.
     work_width: blobs and their cues are found at most this wide (the prior's fitting width).
     """
@@ -504,7 +489,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     A blob's pixels (at full resolution) become ``L (1 + (g − 1) f)``, ``f`` their clipped
     fraction — except a recognised sun (see :class:`RecoverParams`), whose gain also takes
     its sky's value (:func:`_sun_gain`, :func:`sun_sky_gains`): the share
-    ``s = min(1, (sun_disc_radius_deg / r)²)`` of its excess energy ``(g − 1) E_clip`` goes,
+    ``s = min(1, max((sun_disc_radius_deg / r)², (g_sky − 1) / (g − 1)))`` of its excess
+    energy ``(g − 1) E_clip`` (at least the sky's direct beam, ``(g_sky − 1) E_clip``) goes,
     in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
     spread over the blob as above; the other blobs' gains are then at most
     ``sun_others_max_gain``. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
@@ -552,7 +538,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
-        share = min(1.0, (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2) if kind == "sun" else 0.0  # into its disc
+        share = _disc_share(blob, gain, sun_gains, params) if kind == "sun" else 0.0
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
@@ -633,6 +619,14 @@ def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], cl
     order = np.argsort(assigned, kind="stable")
     bounds = np.searchsorted(assigned[order], np.arange(len(blobs) + 2))
     return [(rows[order[bounds[i]:bounds[i + 1]]], cols[order[bounds[i]:bounds[i + 1]]]) for i in range(1, len(blobs) + 1)]
+
+
+def _disc_share(blob: Blob, gain: float, sun_gains: dict[str, float], params: RecoverParams) -> float:
+    """The share of a sun's added energy that goes into its disc (:func:`recover_clipped`)."""
+    share = (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2
+    if sun_gains and gain > 1.0:  # the sky's direct beam is the disc's
+        share = max(share, (sun_gains.get("ground_gain", sun_gains["clear_sky_gain"]) - 1.0) / (gain - 1.0))
+    return min(share, 1.0)
 
 
 def sun_centre(blob: Blob) -> tuple[float, float, float]:

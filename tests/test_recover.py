@@ -24,6 +24,7 @@ from envlight.frame import (
     azimuth_elevation_to_direction,
     pixel_to_direction,
     row_solid_angles,
+    small_circle_centre,
 )
 from envlight.jobs import DetectJob, detect_panorama
 from envlight.recover import (
@@ -36,7 +37,6 @@ from envlight.recover import (
     clipped_blobs,
     ground_over_sky,
     recover_clipped,
-    small_circle_centre,
     sun_centre,
 )
 from envlight.solar import ineichen_perez
@@ -530,6 +530,37 @@ def test_a_sunny_photo_keeps_its_other_clipped_areas_measured() -> None:
         else:
             assert kept.gain == 1.0 and prior.gain > 2.0
     assert np.all(capped.image[~(capped.owner > 0)] == photo[~(capped.owner > 0)])
+
+
+@pytest.mark.parametrize("elevation", [30.0, 40.0])
+def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> None:
+    """The sun's disc (``sun_core_deg`` around :func:`sun_centre`) receives at least the
+    sky's direct beam, ``(g_sky − 1) E_clip`` (or all the excess when the sun's gain is below
+    its sky's), on top of the geometric share ``(10° / r)²``; without the sky step, only that
+    share. Geometric metering +1 EV: a blob of 22° / 14° radius (measured), whose geometric
+    share alone, 0.20 / 0.51, would leave most of the beam spread over it."""
+    from envlight.recover import _core_disc
+
+    scene, _ = sunny_scene(sun_elevation_deg=elevation)
+    photo, clipped = photo_of(scene, CaptureParams("geometric", ev=1.0))
+    h, w = clipped.shape
+    omega = row_solid_angles(h, w)
+
+    def disc_excess(params: RecoverParams) -> tuple[float, object]:
+        result = recover_clipped(photo, clipped, params)
+        (sun,) = [e for e in result.estimates if e.kind == "sun"]
+        rows, cols = _core_disc(sun_centre(sun.blob), params.sun_core_deg, h, w)
+        added = luminance(result.image)[rows, cols].astype(np.float64) - luminance(photo)[rows, cols]
+        return float(np.sum(added * omega[rows])), sun
+
+    excess, sun = disc_excess(RecoverParams())
+    low = sun.irradiance_range[0]
+    beam = sun.sky_gains.get("ground_gain", sun.sky_gains["clear_sky_gain"]) - 1.0
+    assert excess >= 0.95 * min(beam, sun.gain - 1.0) * low
+    geometric, alone = disc_excess(RecoverParams(sun_sky_weight=0.0))
+    share = min(1.0, (RecoverParams().sun_disc_radius_deg / alone.blob.radius_deg) ** 2)
+    assert share < 0.6 and min(beam, sun.gain - 1.0) > 1.5 * share * (sun.gain - 1.0)  # the beam is more than that share
+    assert geometric == pytest.approx(share * (alone.gain - 1.0) * low, rel=0.1)
 
 
 def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:
