@@ -48,7 +48,7 @@ from envlight.frame import (  # noqa: E402
     row_solid_angles,
 )
 from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs, share_to_log_gain, sun_centre  # noqa: E402
-from envlight.solar import clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance  # noqa: E402
+from envlight.solar import sky_horizontal_irradiance, sun_direct_ratios  # noqa: E402
 
 
 def collect(folder: Path) -> dict[str, np.ndarray]:
@@ -101,25 +101,24 @@ def sky_over_clip(pixels: np.ndarray, blob, measured: float) -> float:
 ALBEDOS = np.geomspace(0.02, 0.5, 161)
 
 
-def ground_log_gain(data: dict[str, np.ndarray], albedo: float) -> np.ndarray:
-    """Each blob's log gain from the ground and sky (envlight.recover.sun_sky_gains with
-    ``albedo``), NaN where it has no sky measure or the photo no ground against sky."""
-    out = np.full(len(data["y"]), np.nan)
+def sky_log_gains(data: dict[str, np.ndarray], albedo: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each blob's log gains from the clear sky and from the ground (envlight.recover.sun_sky_gains
+    with ``albedo``), NaN where it has no sky measure (the ground's also where the photo has no
+    ground against sky)."""
+    clear, ground = np.full(len(data["y"]), np.nan), np.full(len(data["y"]), np.nan)
     ground_over_sky = data["x"][:, FEATURES.index("log_ground_over_sky")]
-    for i in np.flatnonzero(np.isfinite(data["sky_over_clip"]) & (ground_over_sky != 0.0)):
-        sin_elevation = max(float(data["sun_sin"][i]), math.sin(math.radians(0.5)))
-        clear, _, _ = clear_sky_direct(90.0 - math.degrees(math.asin(min(sin_elevation, 1.0))), 1.0)
-        ratio = min(ground_direct_ratio(math.exp(ground_over_sky[i]), sin_elevation, albedo), clear or 0.0)
-        out[i] = math.log(1.0 + ratio * data["sky_over_clip"][i])
-    return out
+    for i in np.flatnonzero(np.isfinite(data["sky_over_clip"])):
+        ratios = sun_direct_ratios(float(data["sun_sin"][i]), float(ground_over_sky[i]), albedo=albedo)
+        clear[i], ground[i] = (math.log(1.0 + r * data["sky_over_clip"][i]) if r is not None else np.nan for r in ratios)
+    return clear, ground
 
 
 def fit_ground_albedo(data: dict[str, np.ndarray], *, exclude: str | None = None) -> float:
-    """The albedo of :data:`ALBEDOS` whose ground gains (:func:`ground_log_gain`) best fit the
+    """The albedo of :data:`ALBEDOS` whose ground gains (:func:`sky_log_gains`) best fit the
     true log gains (RMS) of the suns (blobs at the true sun holding ≥ :data:`MIN_SHARE` of
     their scene's energy) of every scene but ``exclude``."""
     keep = data["sun"] & (data["weight"] >= MIN_SHARE) & (data["scene"] != exclude)
-    errors = [np.nanmean((ground_log_gain(data, a)[keep] - data["y"][keep]) ** 2) for a in ALBEDOS]
+    errors = [np.nanmean((sky_log_gains(data, a)[1][keep] - data["y"][keep]) ** 2) for a in ALBEDOS]
     return float(ALBEDOS[int(np.nanargmin(errors))])
 
 
@@ -282,9 +281,9 @@ def main() -> None:
             print(f"  {capture}: r = {np.corrcoef(residual[top][pick], cue[pick])[0, 1]:.2f}")
     suns = data["sun"] & (weight >= MIN_SHARE)
     picks = {scene: fit_ground_albedo(data, exclude=scene) for scene in np.unique(data["scene"][suns])}
-    held = np.concatenate([ground_log_gain(data, picks[s])[suns & (data["scene"] == s)] for s in picks])
+    held = np.concatenate([sky_log_gains(data, picks[s])[1][suns & (data["scene"] == s)] for s in picks])
     truth = np.concatenate([y[suns & (data["scene"] == s)] for s in picks])
-    clear = ground_log_gain(data, 1e-9)  # an albedo so small that the ground reads the clear sky's beam
+    clear = sky_log_gains(data, 0.0)[0]
     print(f"sun gains from the sky, {int(suns.sum())} suns of {len(picks)} scenes, RMS log error: clear sky {np.sqrt(np.nanmean((clear[suns] - y[suns]) ** 2)):.3f}, "
           f"ground (albedo held out by scene: " + ", ".join(f"{s} {a:.3g}" for s, a in picks.items()) + f") {np.sqrt(np.nanmean((held - truth) ** 2)):.3f}; "
           f"fitted on all: sun_ground_albedo={fit_ground_albedo(data):.3g}")

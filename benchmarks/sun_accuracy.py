@@ -46,6 +46,7 @@ from envlight.frame import (  # noqa: E402
 )
 from envlight.jobs import DetectJob, detect_file  # noqa: E402
 from envlight.solar import solar_position  # noqa: E402
+from envlight.sun import SunParams  # noqa: E402
 
 SCENES = {"city": "morning", "sunrise": "morning", "sunset": "evening"}
 PLACE = (48.8566, 2.3522, 35.0)  # Paris: lat, lon, altitude (m)
@@ -129,7 +130,8 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
         from photo_bench import held_out_recover
 
         recover = held_out_recover(blobs, name)
-        with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover)).document
+        sun = None if recover is None else SunParams(ground_albedo=recover.sun_ground_albedo)  # the ground's albedo held out too
+        with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover, sun=sun)).document
         without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False, recover=recover)).document
         suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
         e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)

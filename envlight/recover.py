@@ -35,7 +35,7 @@ from envlight.frame import (
     row_solid_angles,
     small_circle_centre,
 )
-from envlight.solar import GROUND_ALBEDO, clear_sky_direct, ground_direct_ratio, sky_horizontal_irradiance
+from envlight.solar import GROUND_ALBEDO, sky_horizontal_irradiance, sun_direct_ratios
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -529,8 +529,9 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
             and b.cues["blue_sky_share"] >= params.sun_min_blue_sky):
         sun_index = top
     sun_gains: dict[str, float] = {}
+    sky_gain = None
     if sun_index is not None:
-        gains[top], sun_gains = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
+        gains[top], sun_gains, sky_gain = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
     out = np.array(image, dtype=np.float32, copy=True)
@@ -538,7 +539,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
-        share = _disc_share(blob, gain, sun_gains, params) if kind == "sun" else 0.0
+        share = _disc_share(blob, gain, sky_gain, params) if kind == "sun" else 0.0
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
@@ -558,42 +559,42 @@ def sun_sky_gains(image: np.ndarray, blob: Blob, measured: float, *, linke_turbi
     holding its clipped measure ``E_clip`` (``measured``, luminance) plus the sun's direct
     irradiance, ``E_sky,h`` the photo's sky diffuse horizontal luminance irradiance outside the
     blob (:func:`envlight.solar.sky_horizontal_irradiance`), at the elevation ``e`` of the
-    blob's :func:`sun_centre` (floored at 0.5°). "clear_sky_gain": ``DNI/DHI`` of a clear sky
-    (:func:`envlight.solar.clear_sky_direct`, Ineichen & Perez 2002, TL ``linke_turbidity``;
-    haze and cloud only lower the beam: an upper estimate); "ground_gain" (with
-    ``ground_albedo`` > 0 and a ground and sky to compare, ``log_ground_over_sky`` ≠ 0): the
-    lesser of that and ``DNI/DHI`` read from the ground (:func:`envlight.solar.ground_direct_ratio`,
-    albedo ``ground_albedo``): how much of the clear beam the haze left. Domain: ``image``
+    blob's :func:`sun_centre` (:func:`envlight.solar.sun_direct_ratios`). "clear_sky_gain":
+    ``DNI/DHI`` of a clear sky (Ineichen & Perez 2002, TL ``linke_turbidity``; haze and cloud
+    only lower the beam: an upper estimate); "ground_gain" (with ``ground_albedo`` > 0 and a
+    ground and sky to compare, ``log_ground_over_sky`` ≠ 0): the lesser of that and
+    ``DNI/DHI`` read from the ground (:func:`envlight.solar.ground_direct_ratio`, albedo
+    ``ground_albedo``): how much of the clear beam the haze left. Domain: ``image``
     ``(H, W, 3)`` linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: gains ≥ 1, none
     when the sky or the measure is not positive (nothing to scale)."""
     exclude = np.zeros(image.shape[:2], dtype=bool)
     exclude[blob.rows, blob.cols] = True
     sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709))
-    sin_elevation = max(float(sun_centre(blob)[1]), math.sin(math.radians(0.5)))
-    clear, _, _ = clear_sky_direct(90.0 - math.degrees(math.asin(min(sin_elevation, 1.0))), sky, linke_turbidity=linke_turbidity)
-    if clear is None or not measured > 0.0:
+    clear, ground = sun_direct_ratios(float(sun_centre(blob)[1]), blob.cues["log_ground_over_sky"], albedo=ground_albedo,
+                                      linke_turbidity=linke_turbidity)
+    if not (sky > 0.0 and math.isfinite(sky) and clear > 0.0 and measured > 0.0):
         return {}
-    gains = {"clear_sky_gain": 1.0 + clear / measured}
-    if ground_albedo > 0.0 and blob.cues["log_ground_over_sky"] != 0.0:
-        ground = ground_direct_ratio(math.exp(blob.cues["log_ground_over_sky"]), sin_elevation, ground_albedo) * sky
-        gains["ground_gain"] = 1.0 + min(ground, clear) / measured
+    gains = {"clear_sky_gain": 1.0 + clear * sky / measured}
+    if ground is not None:
+        gains["ground_gain"] = 1.0 + ground * sky / measured
     return gains
 
 
 def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, params: RecoverParams,
-              valid: np.ndarray | None) -> tuple[float, dict[str, float]]:
-    """A recognised sun's gain — the prior's ``gain`` and its sky's (:func:`sun_sky_gains`: the
-    ground's where it reads, else the clear sky's) combined in log space with weight
-    ``sun_sky_weight``, within ``[1, max_gain]`` — and the gains used, the prior's among them
-    (none, and the prior's gain kept, when the weight is 0 or the sky has nothing to scale)."""
-    if params.sun_sky_weight <= 0.0:
-        return gain, {}
+              valid: np.ndarray | None) -> tuple[float, dict[str, float], float | None]:
+    """A recognised sun's gain — the prior's ``gain`` and its sky's ``g_sky``
+    (:func:`sun_sky_gains`: the ground's where it reads, else the clear sky's) combined in log
+    space with weight ``sun_sky_weight``, within ``[1, max_gain]`` — the gains used, the
+    prior's among them (none, and the prior's gain kept, when the weight is 0 or the sky has
+    nothing to scale), and ``g_sky`` (None then), which sets the disc's share."""
     gains = sun_sky_gains(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, ground_albedo=params.sun_ground_albedo, valid=valid)
     if not gains:
-        return gain, {}
+        return gain, {}, None
     sky = gains.get("ground_gain", gains["clear_sky_gain"])
+    if params.sun_sky_weight <= 0.0:  # place and time: the sun step brings the sky, and sets the light's energy
+        return gain, {}, None
     log_gain = (1.0 - params.sun_sky_weight) * math.log(gain) + params.sun_sky_weight * math.log(sky)
-    return min(max(math.exp(log_gain), 1.0), params.max_gain), {"prior_gain": gain} | gains
+    return min(max(math.exp(log_gain), 1.0), params.max_gain), {"prior_gain": gain} | gains, sky
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -621,11 +622,11 @@ def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], cl
     return [(rows[order[bounds[i]:bounds[i + 1]]], cols[order[bounds[i]:bounds[i + 1]]]) for i in range(1, len(blobs) + 1)]
 
 
-def _disc_share(blob: Blob, gain: float, sun_gains: dict[str, float], params: RecoverParams) -> float:
+def _disc_share(blob: Blob, gain: float, sky_gain: float | None, params: RecoverParams) -> float:
     """The share of a sun's added energy that goes into its disc (:func:`recover_clipped`)."""
     share = (params.sun_disc_radius_deg / max(blob.radius_deg, 1e-9)) ** 2
-    if sun_gains and gain > 1.0:  # the sky's direct beam is the disc's
-        share = max(share, (sun_gains.get("ground_gain", sun_gains["clear_sky_gain"]) - 1.0) / (gain - 1.0))
+    if sky_gain is not None and gain > 1.0:  # the sky's direct beam is the disc's
+        share = max(share, (sky_gain - 1.0) / (gain - 1.0))
     return min(share, 1.0)
 
 
@@ -655,7 +656,8 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
     in luminance (low: ``Σ Y Ω`` of the photo's own pixels, the clipped measure — for a sun's
     light, its whole blob's, at most the estimate; high: low plus the added energy scaled to
-    the estimate's upper bound), the dominant estimate's ``cues`` (its gain among them, and
+    the estimate's upper bound; for an estimate that kept the clipped measure, gain 1, the
+    light's energy times its range's factor), the dominant estimate's ``cues`` (its gain among them, and
     a sun's ``prior_gain``, ``clear_sky_gain`` and ``ground_gain`` when they were combined) and
     ``kind`` "sun" for a recognised sun's light; a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
@@ -669,11 +671,14 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     changed = nonzero_flat(recovered.owner)
     added = (luma.ravel()[changed].astype(np.float64) - measured_luma.ravel()[changed]) * omega_rows[changed // w]
     owners = len(recovered.estimates) + 1
-    share = np.bincount(labels.ravel()[changed] * owners + recovered.owner.ravel()[changed], weights=added,
-                        minlength=(count + 1) * owners).reshape(count + 1, owners)
+    pairs = labels.ravel()[changed] * owners + recovered.owner.ravel()[changed]
+    share = np.bincount(pairs, weights=added, minlength=(count + 1) * owners).reshape(count + 1, owners)
+    cover = np.bincount(pairs, weights=omega_rows[changed // w], minlength=(count + 1) * owners).reshape(count + 1, owners)
     out = []
     for light in lights:
         by_owner = share[light.label, 1:]
+        if by_owner.size and not float(np.max(by_owner)) > 0.0 and float(np.max(cover[light.label, 1:])) > 0.0:
+            by_owner = cover[light.label, 1:]  # an estimate that kept the clipped measure (gain 1)
         if not by_owner.size or not float(np.max(by_owner)) > 0.0:
             # clipped, but no cue said anything (too small, no surroundings): a lower bound only
             out.append(replace(light, irradiance_range=(light.irradiance_luminance, None)) if light.clipped_fraction > 0.0 else light)
@@ -684,8 +689,10 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         if estimate.kind == "sun":  # the sun's light stands for its whole blob: the blob's clipped measure
             measured = min(max(measured, estimate.irradiance_range[0]), value)
         low_e, high_e = estimate.irradiance_range
-        spread = (high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300) if estimate.gain > 1.0 else 1.0
-        high = measured + (value - measured) * max(spread, 1.0)
+        if estimate.gain > 1.0:
+            high = measured + (value - measured) * max((high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300), 1.0)
+        else:  # kept at its clipped measure: the estimate's own factor of uncertainty
+            high = value * high_e / max(low_e, 1e-300)
         out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
                            irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | estimate.sky_gains))
     return out

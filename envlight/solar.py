@@ -291,9 +291,9 @@ def clear_sky_direct(zenith_deg: float, sky_y: float, *, altitude_m: float = 0.0
 
 
 #: The ground's effective albedo in :func:`ground_direct_ratio` (shadows, dark surfaces and
-#: the sky's non-uniformity folded in): fitted by ``benchmarks/clip_prior_fit.py`` on the
-#: clipped suns of the 28 real scenes × 8 captures (RMS of the log gain; held out by scene
-#: 0.085–0.096).
+#: the sky's non-uniformity folded in): fitted by ``benchmarks/clip_prior_fit.py`` on the 49
+#: clipped suns of the 6 sun scenes among the 28 real scenes, under the 8 captures (RMS of
+#: the log gain; held out by scene 0.085–0.096).
 GROUND_ALBEDO = 0.0886
 
 
@@ -305,6 +305,24 @@ def ground_direct_ratio(ground_over_sky: float, sin_elevation: float, albedo: fl
     ``DNI/DHI = (L_g / (ρ L_s) − 1) / sin e`` (the "1 + direct/diffuse · sin(elevation)"
     of a sunlit floor; the ground in a sun's shadow or under haze reads less). Domain:
     ``ground_over_sky`` = ``L_g / L_s`` ≥ 0, ``sin_elevation`` in (0, 1] (floored at
-    sin 0.5°), ``albedo`` > 0; range ≥ 0 (0 when the ground is no brighter than the sky
-    alone would light it)."""
+    sin 0.5°), ``albedo`` ≥ 0; range ≥ 0 (0 when the ground is no brighter than the sky
+    alone would light it; inf for a lit ground of albedo 0, which nothing but the beam lights)."""
+    if not albedo > 0.0:
+        return math.inf if ground_over_sky > 0.0 else 0.0
     return max(ground_over_sky / albedo - 1.0, 0.0) / max(sin_elevation, math.sin(math.radians(0.5)))
+
+
+def sun_direct_ratios(sin_elevation: float, log_ground_over_sky: float, *, albedo: float = GROUND_ALBEDO, altitude_m: float = 0.0,
+                      linke_turbidity: float = 3.0) -> tuple[float, float | None]:
+    """A sun's direct normal over diffuse horizontal irradiance at elevation ``e``: the clear
+    sky's (:func:`ineichen_perez`, TL ``linke_turbidity``; 0 without a diffuse sky) and the
+    ground's reading (:func:`ground_direct_ratio`, ``albedo``), at most the clear sky's — haze
+    only lowers the beam — or None with ``albedo`` 0 or no ground and sky to compare
+    (``log_ground_over_sky`` 0, as ``envlight.recover.ground_over_sky`` says so). Domain:
+    ``sin_elevation`` (floored at sin 0.5°), the cue a finite log ratio; range: ratios ≥ 0."""
+    sin_e = min(max(sin_elevation, math.sin(math.radians(0.5))), 1.0)
+    _, dni, dhi = ineichen_perez(90.0 - math.degrees(math.asin(sin_e)), altitude_m=altitude_m, linke_turbidity=linke_turbidity)
+    clear = dni / dhi if dhi > 0.0 else 0.0
+    if not albedo > 0.0 or log_ground_over_sky == 0.0:
+        return clear, None
+    return clear, min(ground_direct_ratio(math.exp(log_ground_over_sky), sin_e, albedo), clear)

@@ -40,9 +40,9 @@ from envlight.solar import (
     METHODS,
     SolarPosition,
     clear_sky_direct,
-    ground_direct_ratio,
     sky_horizontal_irradiance,
     solar_position,
+    sun_direct_ratios,
 )
 
 # --------------------------------------------------------------------------- orientation
@@ -78,7 +78,8 @@ def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altit
     (:func:`envlight.solar.clear_sky_direct`: Ineichen & Perez 2002 times the sky's measured
     diffuse horizontal luminance irradiance ``sky_y``) — or, given ``ground_ratio`` (the
     DNI/DHI the ground reads, :func:`envlight.solar.ground_direct_ratio`), the lesser of that
-    and ``ground_ratio · E_sky,h`` (haze lowers the beam). ``estimate`` "geometric-mean":
+    and ``ground_ratio · E_sky,h`` (haze lowers the beam), at least ``lower`` (the clipped sun
+    holds at least what was measured). ``estimate`` "geometric-mean":
     ``sqrt(lower · E_clear)``; "clear-sky": ``E_clear``. Domain: ``lower``, ``sky_y`` ≥ 0 in
     the panorama's units, zenith in degrees, ``ground_ratio`` ≥ 0. Returns ``(estimate,
     E_clear, DNI, DHI)``; the first two None when DHI or ``sky_y`` is 0 (no clear-sky ratio
@@ -87,7 +88,7 @@ def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altit
     if upper is None:
         return None, None, dni, dhi
     if ground_ratio is not None:
-        upper = min(upper, ground_ratio * sky_y)
+        upper = max(min(upper, ground_ratio * sky_y), lower)
     return (math.sqrt(max(lower, 0.0) * upper) if estimate == "geometric-mean" else upper), upper, dni, dhi
 
 
@@ -378,9 +379,8 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
     sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
     prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
     lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
-    ground_over_sky = (sun.cues or {}).get("log_ground_over_sky", 0.0)  # recover's scene cue; 0: no ground against sky
-    ground = (ground_direct_ratio(math.exp(ground_over_sky), math.cos(math.radians(position.zenith_deg)), params.ground_albedo)
-              if ground_over_sky != 0.0 and params.ground_albedo > 0.0 else None)
+    _, ground = sun_direct_ratios(math.cos(math.radians(position.zenith_deg)), (sun.cues or {}).get("log_ground_over_sky", 0.0),  # recover's cue
+                                  albedo=params.ground_albedo, altitude_m=altitude_m, linke_turbidity=params.linke_turbidity)
     energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)), altitude_m=altitude_m,
                                                    linke_turbidity=params.linke_turbidity, estimate=params.estimate, ground_ratio=ground)
     colour = np.asarray(sun.color_rgb, dtype=np.float64)

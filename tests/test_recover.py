@@ -169,6 +169,25 @@ def test_a_clipped_lamp_in_a_dark_room_gets_more_than_its_clipped_energy() -> No
     assert abs(math.log(after.irradiance_luminance / true)) < abs(math.log(before.irradiance_luminance / true))
 
 
+def test_a_lamp_kept_at_its_clipped_measure_is_still_estimated() -> None:
+    """An estimate of gain 1 (here forced by ``shrink``; a sunny photo's other blobs, by
+    ``sun_others_max_gain``) adds no energy, yet the light says the estimate decided it:
+    ``irradiance_source`` "estimated", its cues (gain 1), and a range from its clipped
+    measure to the estimate's own factor of uncertainty, ``exp(2σ)``."""
+    from synthetic import SyntheticLight, render_lights
+
+    room = np.full((128, 256, 3), 0.02, np.float32)
+    lamp, _ = render_lights([SyntheticLight(40.0, 30.0, 3.0, 3000.0, 50.0)], 128, 256, background=room)
+    panorama = io.Panorama.from_array(np.clip(lamp, 0.0, 1.0), kind="ldr", path="<lamp>")
+    job = DetectJob(rig="full", images=False, read_metadata=False, recover=RecoverParams(shrink=10.0))
+    (light,) = [light for light in detect_panorama(panorama, job)[2]["lights"] if light["clipped_fraction"] > 0]
+    low, high = light["irradiance_range"]
+    assert light["irradiance_source"] == "estimated" and light["cues"]["gain"] == 1.0
+    light_luminance = float(np.dot(light["irradiance"], LUMA_REC709))
+    assert low == pytest.approx(light_luminance, rel=1e-3)
+    assert high == pytest.approx(light_luminance * math.exp(RecoverParams().range_sigmas * PRIOR.sigma), rel=1e-3)
+
+
 def test_energy_goes_where_the_estimate_says() -> None:
     """Each blob's Σ L Ω becomes g × its clipped measure (fully clipped pixels), in all: the
     added energy is Σ (g − 1) E_clip over the estimates, wherever in the blob it goes."""
@@ -483,7 +502,7 @@ def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:
     clipped[20:23, 100:103] = 1.0  # a small clipped blob at about 60° elevation
     measured, albedo = 0.01, 0.1
 
-    def gains(ground: float, **kwargs: float) -> dict[str, float]:
+    def gains(ground: float, **kwargs: float) -> tuple[dict[str, float], np.ndarray, object]:
         image = np.where(upper, np.float32(1.0), np.float32(ground)) * np.ones((h, w, 3), np.float32)
         (blob,) = clipped_blobs(image, clipped, min_share=0.0)
         return sun_sky_gains(image, blob, measured, **kwargs), image, blob
@@ -511,35 +530,39 @@ def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:
 
 
 def test_a_sunny_photo_keeps_its_other_clipped_areas_measured() -> None:
-    """A bright cloud clipped beside the sun: with a sun recognised it keeps its clipped
-    measure (gain 1; a sunny photo's other clipped areas — sky, clouds, sunlit walls — are a
-    few times the clip, where the prior gives them 6–20×); without the cap it gets the
-    prior's gain, and the sun's own gain is the same either way."""
-    scene, _ = sunny_scene()
-    h, w = scene.shape[:2]
-    cloud = np.linalg.norm(pixel_to_direction(np.arange(w)[None, :], np.arange(h)[:, None], w, h)
-                           - azimuth_elevation_to_direction(np.radians(-90.0), np.radians(30.0)), axis=-1) < np.radians(4.0)
-    scene = np.where(cloud[:, :, None], np.float32(40.0), scene).astype(np.float32)
-    photo, clipped = photo_of(scene, MEAN)
+    """The sunny scene 1 EV over geometric metering clips, besides the sun, two patches of
+    its bright horizon and ground (measured: the prior gives them 56–63×, the truth 1.1–2×).
+    With the sun recognised they keep their clipped measure (gain 1); without the cap they
+    get the prior's gain; the sun's own gain is the same either way."""
+    scene, truth = sunny_scene(sun_elevation_deg=40.0)
+    capture = CaptureParams("geometric", ev=1.0)
+    photo, clipped = photo_of(scene, capture)
     capped, free = (recover_clipped(photo, clipped, params) for params in (RecoverParams(), RecoverParams(sun_others_max_gain=1e4)))
     kinds = [e.kind for e in capped.estimates]
     assert kinds.count("sun") == 1 and len(kinds) >= 2
+    h, w = clipped.shape
+    omega = row_solid_angles(h, w)
+    exposed = luminance(scene) * np.float32(exposure_scale(scene, capture))
     for kept, prior in zip(capped.estimates, free.estimates, strict=True):
         if kept.kind == "sun":
+            assert float(angular_distance_deg(np.asarray(sun_centre(kept.blob)), truth["direction"])) <= 1.0
             assert kept.gain == pytest.approx(prior.gain, rel=rtol(np.float64))
-        else:
-            assert kept.gain == 1.0 and prior.gain > 2.0
-    assert np.all(capped.image[~(capped.owner > 0)] == photo[~(capped.owner > 0)])
+            continue
+        rows, cols = kept.blob.rows, kept.blob.cols
+        true_gain = float(np.sum(exposed[rows, cols] * omega[rows]) / np.sum(luminance(photo)[rows, cols] * omega[rows]))
+        assert kept.gain == 1.0 and prior.gain > 10.0 and true_gain < 4.0  # 1 is nearer the truth than the prior
+        assert np.array_equal(capped.image[rows, cols], photo[rows, cols])  # its pixels as the photo has them
 
 
 @pytest.mark.parametrize("elevation", [30.0, 40.0])
 def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> None:
     """The sun's disc (``sun_core_deg`` around :func:`sun_centre`) receives at least the
     sky's direct beam, ``(g_sky − 1) E_clip`` (or all the excess when the sun's gain is below
-    its sky's), on top of the geometric share ``(10° / r)²``; without the sky step, only that
-    share. Geometric metering +1 EV: a blob of 22° / 14° radius (measured), whose geometric
-    share alone, 0.20 / 0.51, would leave most of the beam spread over it."""
-    from envlight.recover import _core_disc
+    its sky's), beyond the geometric share ``(10° / r)²``; with the sky's weight 0 (place and
+    time: the sun step sets the light's energy), that share only. Geometric metering +1 EV: a
+    blob of 22° / 14° radius (measured), whose geometric share alone, 0.20 / 0.51, would leave
+    most of the beam spread."""
+    from envlight.recover import _core_disc, sun_sky_gains
 
     scene, _ = sunny_scene(sun_elevation_deg=elevation)
     photo, clipped = photo_of(scene, CaptureParams("geometric", ev=1.0))
@@ -555,12 +578,13 @@ def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> No
 
     excess, sun = disc_excess(RecoverParams())
     low = sun.irradiance_range[0]
-    beam = sun.sky_gains.get("ground_gain", sun.sky_gains["clear_sky_gain"]) - 1.0
-    assert excess >= 0.95 * min(beam, sun.gain - 1.0) * low
+    sky = sun_sky_gains(photo, sun.blob, low, ground_albedo=RecoverParams().sun_ground_albedo)
+    beam = sky.get("ground_gain", sky["clear_sky_gain"]) - 1.0
+    assert sun.gain > 1.0 and excess >= 0.95 * min(beam, sun.gain - 1.0) * low
     geometric, alone = disc_excess(RecoverParams(sun_sky_weight=0.0))
     share = min(1.0, (RecoverParams().sun_disc_radius_deg / alone.blob.radius_deg) ** 2)
     assert share < 0.6 and min(beam, sun.gain - 1.0) > 1.5 * share * (sun.gain - 1.0)  # the beam is more than that share
-    assert geometric == pytest.approx(share * (alone.gain - 1.0) * low, rel=0.1)
+    assert geometric == pytest.approx(share * (alone.gain - 1.0) * low, rel=0.1) and not alone.sky_gains
 
 
 def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:

@@ -133,6 +133,7 @@ def test_ground_direct_ratio_inverts_a_lambertian_ground() -> None:
     assert ground_direct_ratio(0.2, -0.3, 0.1) == pytest.approx(1.0 / low)
     assert math.isinf(ground_direct_ratio(math.inf, 0.5, 0.1))
     assert math.isnan(ground_direct_ratio(math.nan, 0.5, 0.1))
+    assert math.isinf(ground_direct_ratio(0.2, 0.5, 0.0)) and ground_direct_ratio(0.0, 0.5, 0.0) == 0.0  # albedo 0
 
 
 @settings(max_examples=60, deadline=None)
@@ -163,7 +164,9 @@ def test_sky_model_takes_the_lesser_of_the_clear_sky_and_the_ground() -> None:
     hazy = sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=1.5)  # the ground reads DNI/DHI 1.5 of the clear sky's ~9
     assert hazy[1] == pytest.approx(3.0) and hazy[0] == pytest.approx(math.sqrt(1.5))
     assert sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=1e3)[1] == pytest.approx(clear)  # never above the clear sky
-    assert sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=0.0)[:2] == (0.0, 0.0)  # a ground the sky alone lights: no beam
+    # a ground the sky alone lights reads no beam: the sun keeps its clipped measure, no less
+    assert sky_model_irradiance(0.5, 40.0, 2.0, ground_ratio=0.0)[:2] == (pytest.approx(0.5), pytest.approx(0.5))
+    assert sky_model_irradiance(1.0, 40.0, 2.0, ground_ratio=0.01)[:2] == (pytest.approx(1.0), pytest.approx(1.0))
     assert sky_model_irradiance(0.5, 40.0, 0.0, ground_ratio=1.5)[:2] == (None, None)  # no sky to scale
 
 
@@ -418,7 +421,7 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    # measured 0.1171 without and 0.1167 with metadata (256 normals, the shipped prior, so
+    # measured 0.1183 without and 0.1167 with metadata (256 normals, the shipped prior, so
     # in-sample; clipped measure alone: 0.40; with the prior before the blue-sky cue 0.147
     # and 0.139): the combination costs nothing
     assert without < 0.2 and with_metadata < 0.2
@@ -437,9 +440,13 @@ def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[
     assert tagged["lights"][tagged["sun"]["light_index"]]["irradiance_source"] == "sky-model"
     # the ground, read at the true elevation (8°), allows more beam than the clear sky (13.7
     # against 11.8, measured): the clear sky bounds it
+    from envlight.solar import GROUND_ALBEDO, ground_direct_ratio
+
     model = tagged["sun"]["sky_model"]
     sky_y = float(np.dot(model["sky_horizontal_irradiance"], LUMA_REC709))
-    assert model["ground_dni_over_dhi"] > model["dni_over_dhi"]
+    cue = tagged["lights"][tagged["sun"]["light_index"]]["cues"]["log_ground_over_sky"]
+    assert ground_direct_ratio(math.exp(cue), math.sin(math.radians(position.elevation_deg)), GROUND_ALBEDO) > model["dni_over_dhi"]
+    assert model["ground_dni_over_dhi"] == pytest.approx(model["dni_over_dhi"], rel=1e-4)
     assert model["clear_sky_irradiance"] == pytest.approx(model["dni_over_dhi"] * sky_y, rel=1e-3)
 
 
