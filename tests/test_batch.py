@@ -58,6 +58,17 @@ def test_discover_mirrors_subfolders_and_never_collides(photo_tree, tmp_path):
     assert [Path(t.path).name for t in only_c] == ["c.exr"]
 
 
+def test_discover_never_returns_nothing_for_something(tmp_path):
+    """A folder whose only images are envlight's own artefacts (under OUTDIR) is itself a
+    task, which then fails visibly: the commands need no "no image files" case."""
+    out = tmp_path / "scan" / "out"
+    out.mkdir(parents=True)
+    (out / "a.exr").write_bytes(b"x")
+    (tasks,) = batch.discover([str(tmp_path / "scan")], out, recursive=True)
+    assert tasks.path == str(tmp_path / "scan")
+    assert [t.path for t in batch.discover([str(out / "a.exr")], out)] == [str(out / "a.exr")]  # a file is taken as given
+
+
 def test_discover_same_stem_and_duplicates(tmp_path):
     out = tmp_path / "out"
     for name in ("x.exr", "x.jpg"):

@@ -76,13 +76,10 @@ def batch_cubemaps(ctx: click.Context, panoramas: tuple[str, ...], output_dir: s
     """Cube maps for files and folders into OUTDIR/<stem>/ through the batch driver."""
     from envlight.batch import discover
     from envlight.cli.batching import drive
-    from envlight.errors import InputError
     from envlight.io import check_output_dir
 
     check_output_dir(output_dir, panoramas)
-    tasks = discover(panoramas, output_dir, pattern=options["pattern"], recursive=options["recursive"])
-    if not tasks:
-        raise InputError(f"no image files in {', '.join(panoramas)}" + (f" matching {options['pattern']!r}" if options["pattern"] else ""))
+    tasks = discover(panoramas, output_dir, pattern=options["pattern"], recursive=options["recursive"])  # never empty: a folder without images is itself a (failing) task
 
     def note(rec: dict[str, Any]) -> str:
         skipped = " (exists, skipped)" if rec["status"] == "skipped" else ""

@@ -76,7 +76,7 @@ def command(ctx: click.Context, panoramas: tuple[str, ...], output_dir: str, jso
     """
     from envlight.batch import discover
     from envlight.cli.batching import drive
-    from envlight.errors import InputError, ParameterError
+    from envlight.errors import ParameterError
     from envlight.io import check_output_dir, dumps_json, write_json
     from envlight.jobs import DetectWork, detect_job
 
@@ -87,9 +87,7 @@ def command(ctx: click.Context, panoramas: tuple[str, ...], output_dir: str, jso
     check_output_dir(output_dir, panoramas)
     if json_out and json_out != "-":
         check_output_dir(os.path.dirname(json_out) or ".", panoramas)
-    tasks = discover(panoramas, output_dir, pattern=options["pattern"], recursive=options["recursive"])
-    if not tasks:
-        raise InputError(f"no image files in {', '.join(panoramas)}" + (f" matching {options['pattern']!r}" if options["pattern"] else ""))
+    tasks = discover(panoramas, output_dir, pattern=options["pattern"], recursive=options["recursive"])  # never empty: see batch.discover
     documents: dict[int, Any] = {}
     printed = [0]  # --json -: documents go to stdout in input order, whatever finishes first
 
