@@ -359,10 +359,9 @@ def _predicted_direction(sun: Any, position: SolarPosition, heading: float | Non
     azimuth ``φ = A − H`` (wrapped to [-180, 180)) — the light's own azimuth when it was
     matched by elevation (the heading was estimated from it)."""
     if match == "elevation" or heading is None:
-        az = math.radians(sun.azimuth_deg)
+        direction = azimuth_elevation_to_direction(math.radians(sun.azimuth_deg), math.radians(position.elevation_deg))
     else:
-        az = math.radians((position.azimuth_deg - heading + 180.0) % 360.0 - 180.0)
-    direction = azimuth_elevation_to_direction(az, math.radians(position.elevation_deg))
+        direction = panorama_direction(position, heading)
     a, e = direction_to_azimuth_elevation(direction)
     return {"direction": tuple(float(c) for c in direction), "azimuth_deg": float(np.degrees(a)), "elevation_deg": float(np.degrees(e))}
 
