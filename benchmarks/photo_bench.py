@@ -54,6 +54,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
+from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, collect, fit_ground_albedo, fit_prior  # noqa: E402
+from scenes import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
@@ -63,17 +65,11 @@ from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_r
 from envlight.jobs import DetectJob, detect_panorama  # noqa: E402
 from envlight.recover import RecoverParams, recover_clipped  # noqa: E402
 
-CORPUS = ROOT / "fixtures" / "corpus"
-TRAIN = ROOT.parent / "shared" / "corpus-train"
-#: the sun scenes of the 28 (../shared/corpus-train/README.md)
-SUN_SCENES = ("city", "sunrise", "sunset", "chinese_garden", "hilly_terrain_01", "narrow_moonlit_road", "noon_grass", "aristea_wreck_puresky")
 METHODS = ("sh", "today", "new", "oracle")
 
 
 def load_blobs(path: Path) -> dict[str, np.ndarray]:
     """clip_prior_fit.py's blob collection, from its cache (collected and cached if missing)."""
-    from clip_prior_fit import collect
-
     if not path.exists():
         with tempfile.TemporaryDirectory() as tmp:
             np.savez(path, **collect(Path(tmp)))
@@ -83,34 +79,11 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
     return blobs
 
 
-def fit_prior(blobs: dict[str, np.ndarray], *, exclude: str, target: str = "log-gain-pair",  # clip_prior_fit.PAIR
-              power: float | None = None):
-    """clip_prior_fit.fit_prior (imported here: clip_prior_fit imports this module), ``power``
-    None: its shipped weight power."""
-    from clip_prior_fit import fit_prior as fit
-
-    return fit(blobs, exclude=exclude, target=target) if power is None else fit(blobs, exclude=exclude, target=target, power=power)
-
-
 def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str) -> RecoverParams | None:
     """The estimate's parameters for ``scene`` with the prior fitted on the other scenes'
     blobs, or None (the shipped prior) without a blob collection — for every benchmark that
     detects phone photos of the 28 scenes (``--holdout``)."""
     return None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=scene), sun_ground_albedo=fit_ground_albedo(blobs, exclude=scene))
-
-
-def fit_ground_albedo(blobs: dict[str, np.ndarray], *, exclude: str) -> float:
-    """clip_prior_fit.fit_ground_albedo (imported here, as :func:`fit_prior`)."""
-    from clip_prior_fit import fit_ground_albedo as fit
-
-    return fit(blobs, exclude=exclude)
-
-
-def scene_paths() -> dict[str, Path]:
-    """The 28 scenes by name: the repository's corpus, then ../shared/corpus-train if present."""
-    paths = {p.stem: p for p in sorted(CORPUS.glob("*.exr"))}
-    paths.update({p.stem: p for p in sorted(TRAIN.glob("*.hdr"))})
-    return paths
 
 
 def job_for(method: str, recover: RecoverParams | None = None) -> DetectJob:
@@ -129,7 +102,7 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
-        shrink: float = RecoverParams.shrink, target: str = "log-gain-pair", overrides: dict[str, float] | None = None,
+        shrink: float = RecoverParams.shrink, target: str = PAIR, overrides: dict[str, float] | None = None,
         weight_power: float | None = None) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only."""
@@ -140,7 +113,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         reference: TruthReference = prepare_truth(truth, EvalParams())
         recover = RecoverParams(shrink=shrink, **(overrides or {}))
         if blobs is not None:
-            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target, power=weight_power),  # held_out_recover, with trials
+            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target, power=WEIGHT_POWER if weight_power is None else weight_power),  # held_out_recover, with trials
                                           **{"sun_ground_albedo": fit_ground_albedo(blobs, exclude=name)} if "sun_ground_albedo" not in (overrides or {}) else {})
         for capture in captures:
             params = CAPTURES[capture]
@@ -242,8 +215,6 @@ def main() -> None:
                         help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
     parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
-    from clip_prior_fit import PAIR, TARGETS
-
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"with --holdout: what the prior models (shipped: {PAIR})")
     parser.add_argument("--weight-power", type=float, help="with --holdout: the prior's fit weights, energy share to this power "
                         "(default: clip_prior_fit.WEIGHT_POWER); benchmarks/nested_pick.py picks it per scene from several runs' CSVs")

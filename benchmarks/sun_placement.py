@@ -3,7 +3,7 @@
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/sun_placement.py --holdout /tmp/blobs.npz
 [--captures mean,geometric] [--methods shipped,gradient,widest-row]``
 
-For each sun scene of the 28 (photo_bench.SUN_SCENES) with a dominant compact source in its
+For each sun scene of the 28 (scenes.SUN_SCENES) with a dominant compact source in its
 HDR (``envlight.evaluate.dominant_source``) and each capture, the photo's clipped-light
 estimate (:func:`envlight.recover.recover_clipped`, the prior fitted on the other scenes
 with ``--holdout``) is made; for the blob recognised as the sun, each placement method's
@@ -47,7 +47,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from photo_bench import SUN_SCENES, held_out_recover, load_blobs, scene_paths  # noqa: E402
+from photo_bench import held_out_recover, load_blobs  # noqa: E402
+from scenes import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, photograph  # noqa: E402

@@ -1,0 +1,19 @@
+"""The benchmarks' real scenes: the repository's 8 (``fixtures/corpus``) and the 20 of
+``../shared/corpus-train`` (its README lists them) — 28 HDRs, 1024×512."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CORPUS = ROOT / "fixtures" / "corpus"
+TRAIN = ROOT.parent / "shared" / "corpus-train"
+#: the sun scenes of the 28 (../shared/corpus-train/README.md)
+SUN_SCENES = ("city", "sunrise", "sunset", "chinese_garden", "hilly_terrain_01", "narrow_moonlit_road", "noon_grass", "aristea_wreck_puresky")
+
+
+def scene_paths() -> dict[str, Path]:
+    """The 28 scenes by name: the repository's corpus, then ../shared/corpus-train if present."""
+    paths = {p.stem: p for p in sorted(CORPUS.glob("*.exr"))}
+    paths.update({p.stem: p for p in sorted(TRAIN.glob("*.hdr"))})
+    return paths
