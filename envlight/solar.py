@@ -319,7 +319,10 @@ def sun_direct_ratios(sin_elevation: float, log_ground_over_sky: float, *, albed
     ground's reading (:func:`ground_direct_ratio`, ``albedo``), at most the clear sky's — haze
     only lowers the beam — or None with ``albedo`` 0 or no ground and sky to compare
     (``log_ground_over_sky`` 0, as ``envlight.recover.ground_over_sky`` says so). Domain:
-    ``sin_elevation`` (floored at sin 0.5°), the cue a finite log ratio; range: ratios ≥ 0."""
+    ``sin_elevation`` (floored at sin 0.5°), the cue a log ratio; range: ratios ≥ 0 — a
+    non-finite elevation or cue reads nothing, ``(0, None)``."""
+    if not (math.isfinite(sin_elevation) and math.isfinite(log_ground_over_sky)):
+        return 0.0, None
     sin_e = min(max(sin_elevation, math.sin(math.radians(0.5))), 1.0)
     _, dni, dhi = ineichen_perez(90.0 - math.degrees(math.asin(sin_e)), altitude_m=altitude_m, linke_turbidity=linke_turbidity)
     clear = dni / dhi if dhi > 0.0 else 0.0

@@ -155,6 +155,31 @@ def test_bad_sun_params_are_parameter_errors(field: str, bad: float) -> None:
         SunParams(**{field: bad})
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.5, 1.0), st.floats(-8.0, 3.0), st.floats(0.0, 0.6))
+def test_sun_direct_ratios_bound_the_ground_by_the_clear_sky(sin_e: float, cue: float, albedo: float) -> None:
+    from envlight.solar import ground_direct_ratio, ineichen_perez, sun_direct_ratios
+
+    clear, ground = sun_direct_ratios(sin_e, cue, albedo=albedo)
+    floored = min(max(sin_e, math.sin(math.radians(0.5))), 1.0)
+    _, dni, dhi = ineichen_perez(90.0 - math.degrees(math.asin(floored)))
+    assert clear == pytest.approx(dni / dhi, rel=1e-12)
+    if albedo == 0.0 or cue == 0.0:
+        assert ground is None  # nothing to read the beam from
+    else:
+        assert ground == pytest.approx(min(ground_direct_ratio(math.exp(cue), floored, albedo), clear), rel=1e-12)
+        assert 0.0 <= ground <= clear
+
+
+def test_sun_direct_ratios_of_nothing_read_nothing() -> None:
+    from envlight.solar import sun_direct_ratios
+
+    for sin_e, cue in ((math.nan, -1.0), (0.5, math.nan), (math.inf, -1.0), (0.5, -math.inf)):
+        assert sun_direct_ratios(sin_e, cue) == (0.0, None)
+    clear, ground = sun_direct_ratios(1.0, math.log(0.0886 * 5.0))  # a ground 5× what the sky alone lights, sun at the zenith
+    assert ground == pytest.approx(4.0) and clear > ground
+
+
 def test_sky_model_takes_the_lesser_of_the_clear_sky_and_the_ground() -> None:
     from envlight.solar import clear_sky_direct
     from envlight.sun import sky_model_irradiance
