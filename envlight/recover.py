@@ -382,9 +382,9 @@ class RecoverParams:
         a sunny photo's other clipped areas are its sky, clouds and sunlit surfaces, a few
         times the clip (true gains 1–4 on the 28 scenes' sunny photos) where the prior,
         fitted on lamps and windows too, gives them 6–20×; 1 keeps their clipped measure.
-    sun_disc_radius_deg: the share of a sun's excess put into its disc is at least
-        ``min(1, (sun_disc_radius_deg / r)²)`` for a blob of radius ``r`` (all of it for a
-        compact blob) and at least its sky's direct beam's, ``(g_sky − 1) / (g − 1)``.
+    sun_disc_radius_deg: the share of a sun's excess put into its disc is
+        ``min(1, max((sun_disc_radius_deg / r)², (g_sky − 1) / (g − 1)))`` for a blob of
+        radius ``r``: all of it for a compact blob, and at least its sky's direct beam.
     max_blobs: only this many blobs (the most energetic) are estimated.
     work_width: blobs and their cues are found at most this wide (the prior's fitting width).
     """
@@ -530,10 +530,9 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         sun_index = top
     sun_gains: dict[str, float] = {}
     sky_gain = None
-    if sun_index is not None:
-        gains[top], sun_gains, sky_gain = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
+        gains[top], sun_gains, sky_gain = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
