@@ -89,6 +89,17 @@ def collect(folder: Path) -> dict[str, np.ndarray]:
     return {k: np.array(v) for k, v in rows.items()}
 
 
+def load_blobs(path: Path) -> dict[str, np.ndarray]:
+    """The blob collection cached at ``path`` (collected and cached there first if missing)."""
+    if not path.exists():
+        with tempfile.TemporaryDirectory() as tmp:
+            np.savez(path, **collect(Path(tmp)))
+    blobs = dict(np.load(path))
+    if "sky_over_clip" not in blobs:
+        raise SystemExit(f"{path}: a blob collection from before the sun's sky measures; delete it to collect again")
+    return blobs
+
+
 def sky_over_clip(pixels: np.ndarray, blob, measured: float) -> float:
     """The sky's diffuse horizontal luminance irradiance outside ``blob`` over its clipped
     measure (what envlight.recover.sun_sky_gains scales the direct/diffuse ratio by)."""
@@ -235,13 +246,11 @@ def main() -> None:
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"what the printed prior models (shipped: {PAIR})")
     parser.add_argument("--weight-power", type=float, default=WEIGHT_POWER, help=f"fit weights: energy share to this power (shipped: {WEIGHT_POWER})")
     args = parser.parse_args()
-    if args.cache and args.cache.exists():
-        data = dict(np.load(args.cache))
+    if args.cache:
+        data = load_blobs(args.cache)
     else:
         with tempfile.TemporaryDirectory() as tmp:
             data = collect(Path(tmp))
-        if args.cache:
-            np.savez(args.cache, **data)
     fitted_held_out = functools.partial(held_out, data, power=args.weight_power)
     y, weight = data["y"], data["weight"]
     big = weight >= MIN_SHARE

@@ -54,7 +54,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, collect, fit_ground_albedo, fit_prior  # noqa: E402
+from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_prior, load_blobs  # noqa: E402, F401 — load_blobs is imported from here by the other benchmarks
 from scenes import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
@@ -66,17 +66,6 @@ from envlight.jobs import DetectJob, detect_panorama  # noqa: E402
 from envlight.recover import RecoverParams, recover_clipped  # noqa: E402
 
 METHODS = ("sh", "today", "new", "oracle")
-
-
-def load_blobs(path: Path) -> dict[str, np.ndarray]:
-    """clip_prior_fit.py's blob collection, from its cache (collected and cached if missing)."""
-    if not path.exists():
-        with tempfile.TemporaryDirectory() as tmp:
-            np.savez(path, **collect(Path(tmp)))
-    blobs = dict(np.load(path))
-    if "sky_over_clip" not in blobs:
-        raise SystemExit(f"{path}: a blob collection from before the sun's sky measures; delete it to collect again")
-    return blobs
 
 
 def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str) -> RecoverParams | None:
