@@ -552,8 +552,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
-def sun_sky_gains(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0, ground_albedo: float = 0.0,
-              valid: np.ndarray | None = None) -> dict[str, float]:
+def sun_sky_gains(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0, ground_albedo: float = GROUND_ALBEDO,
+                  valid: np.ndarray | None = None) -> dict[str, float]:
     """A clipped sun's gains from the sky: ``g = 1 + (DNI/DHI) · E_sky,h / E_clip``, the blob
     holding its clipped measure ``E_clip`` (``measured``, luminance) plus the sun's direct
     irradiance, ``E_sky,h`` the photo's sky diffuse horizontal luminance irradiance outside the
@@ -586,12 +586,12 @@ def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, param
     space with weight ``sun_sky_weight``, within ``[1, max_gain]`` — the gains used, the
     prior's among them (none, and the prior's gain kept, when the weight is 0 or the sky has
     nothing to scale), and ``g_sky`` (None then), which sets the disc's share."""
+    if params.sun_sky_weight <= 0.0:  # place and time: the sun step brings the sky, and sets the light's energy
+        return gain, {}, None
     gains = sun_sky_gains(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, ground_albedo=params.sun_ground_albedo, valid=valid)
     if not gains:
         return gain, {}, None
     sky = gains.get("ground_gain", gains["clear_sky_gain"])
-    if params.sun_sky_weight <= 0.0:  # place and time: the sun step brings the sky, and sets the light's energy
-        return gain, {}, None
     log_gain = (1.0 - params.sun_sky_weight) * math.log(gain) + params.sun_sky_weight * math.log(sky)
     return min(max(math.exp(log_gain), 1.0), params.max_gain), {"prior_gain": gain} | gains, sky
 

@@ -1,9 +1,10 @@
 """The sun from place and time alone: where it is (solar position) and how bright a clear
-sky makes it (Ineichen–Perez); and the one image measure that ratio is scaled by, the sky's
-diffuse horizontal irradiance (:func:`sky_horizontal_irradiance`). :mod:`envlight.sun`
-matches the position to a detected light; :mod:`envlight.recover` uses the clear-sky ratio
-at a recognised sun's own elevation when there is no place and time. Both take the sun's
-clear-sky irradiance from :func:`clear_sky_direct`.
+sky makes it (Ineichen–Perez); how much of that beam a lit ground shows
+(:func:`ground_direct_ratio`); and the one image measure those ratios are scaled by, the
+sky's diffuse horizontal irradiance (:func:`sky_horizontal_irradiance`). :mod:`envlight.sun`
+matches the position to a detected light and takes the clear sky from
+:func:`clear_sky_direct`; both it and :mod:`envlight.recover` (a recognised sun's own
+elevation, without place and time) read the two ratios from :func:`sun_direct_ratios`.
 
 Solar position
 --------------

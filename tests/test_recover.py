@@ -507,7 +507,7 @@ def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:
         (blob,) = clipped_blobs(image, clipped, min_share=0.0)
         return sun_sky_gains(image, blob, measured, **kwargs), image, blob
 
-    found, sky, blob = gains(0.0)
+    found, sky, blob = gains(0.0, ground_albedo=0.0)
     sin_e = sun_centre(blob)[1]
     _, dni, dhi = ineichen_perez(90.0 - math.degrees(math.asin(sin_e)))
     clear = 1.0 + dni / dhi * math.pi / measured
