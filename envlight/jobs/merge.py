@@ -17,7 +17,7 @@ import numpy as np
 
 from envlight import io
 from envlight.errors import ImageShapeError, InputError, ParameterError
-from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, panorama_codes, pseudo_hdr
+from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, pseudo_hdr
 from envlight.hdr import exposure_times as checked_exposure_times
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME, InputLimits
 
@@ -95,8 +95,7 @@ def ldr_codes(path: str, limits: InputLimits) -> np.ndarray | None:
         return np.ascontiguousarray(raw)
     if raw.dtype == np.uint16:  # 16-bit sRGB codes to 8 (the sRGB curve is the same at both depths)
         return np.rint(raw.astype(np.float32) / np.float32(257.0)).astype(np.uint8)
-    panorama = io.read_panorama(path, **limits.read_options())  # a float TIFF: judged by what it holds
-    return panorama_codes(panorama) if panorama.kind == "ldr" else None
+    return None  # a float image (a float TIFF) is read as HDR: no codes
 
 
 def check_sizes(paths: tuple[str, ...]) -> None:
