@@ -35,7 +35,7 @@ from envlight.frame import (
     row_solid_angles,
     small_circle_centre,
 )
-from envlight.solar import GROUND_ALBEDO, sky_horizontal_irradiance, sun_direct_ratios
+from envlight.solar import GROUND_ALBEDO, sky_horizontal_irradiance, sun_gains_from_sky
 
 if TYPE_CHECKING:
     from envlight.detect import Light
@@ -481,7 +481,7 @@ def share_to_log_gain(logit_share: float | np.ndarray, log_measured_share: float
 
 
 def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams(), *,
-                    valid: np.ndarray | None = None) -> RecoverResult:
+                    valid: np.ndarray | None = None, place_and_time: bool = False) -> RecoverResult:
     """Estimate the radiance an LDR photo clipped off: each clipped blob
     (:func:`clipped_blobs`, found on the image area-downsampled to at most ``work_width``
     columns, the resolution the prior was fitted at) gets the gain
@@ -497,6 +497,9 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     its partly clipped pixels). Domain: ``image`` ``(H, W, 3)`` finite ≥ 0 with clip level
     1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
+    ``place_and_time``: the photo's place and time are known, so the sun step
+    (:func:`envlight.sun.apply_sun`) brings the sky in at the sun's true position: a
+    recognised sun keeps the prior's gain here (one sky per sun).
     """
     h, w = clipped.shape
     owner = np.zeros((h, w), dtype=np.int32)
@@ -532,7 +535,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     sky_gain = None
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
-        gains[top], sun_gains, sky_gain = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
+        if not place_and_time:
+            gains[top], sun_gains, sky_gain = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -554,29 +558,24 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
 
 def sun_sky_gains(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0, ground_albedo: float = GROUND_ALBEDO,
                   valid: np.ndarray | None = None) -> dict[str, float]:
-    """A clipped sun's gains from the sky: ``g = 1 + (DNI/DHI) · E_sky,h / E_clip``, the blob
-    holding its clipped measure ``E_clip`` (``measured``, luminance) plus the sun's direct
-    irradiance, ``E_sky,h`` the photo's sky diffuse horizontal luminance irradiance outside the
-    blob (:func:`envlight.solar.sky_horizontal_irradiance`), at the elevation ``e`` of the
-    blob's :func:`sun_centre` (:func:`envlight.solar.sun_direct_ratios`). "clear_sky_gain":
-    ``DNI/DHI`` of a clear sky (Ineichen & Perez 2002, TL ``linke_turbidity``; haze and cloud
-    only lower the beam: an upper estimate); "ground_gain" (with ``ground_albedo`` > 0 and a
-    ground and sky to compare, ``log_ground_over_sky`` ≠ 0): the lesser of that and
-    ``DNI/DHI`` read from the ground (:func:`envlight.solar.ground_direct_ratio`, albedo
-    ``ground_albedo``): how much of the clear beam the haze left. Domain: ``image``
-    ``(H, W, 3)`` linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: gains ≥ 1, none
-    when the sky or the measure is not positive (nothing to scale)."""
+    """A clipped sun's gains from the sky (:func:`envlight.solar.sun_gains_from_sky`:
+    "clear_sky_gain", and "ground_gain" with ``ground_albedo`` > 0 and a ground and sky to
+    compare) at the elevation of the blob's :func:`sun_centre`, its clipped measure
+    ``measured`` (luminance) against :func:`sky_over_clip`. Domain: ``image`` ``(H, W, 3)``
+    linear ≥ 0 at the blob's resolution, ``measured`` ≥ 0; range: gains ≥ 1, none when the sky
+    or the measure is not positive (nothing to scale)."""
+    return sun_gains_from_sky(float(sun_centre(blob)[1]), blob.cues["log_ground_over_sky"], sky_over_clip(image, blob, measured, valid),
+                              albedo=ground_albedo, linke_turbidity=linke_turbidity)
+
+
+def sky_over_clip(image: np.ndarray, blob: Blob, measured: float, valid: np.ndarray | None = None) -> float:
+    """The photo's sky diffuse horizontal luminance irradiance outside ``blob``
+    (:func:`envlight.solar.sky_horizontal_irradiance`) over the blob's clipped measure
+    ``measured``; NaN for a measure that is not positive."""
     exclude = np.zeros(image.shape[:2], dtype=bool)
     exclude[blob.rows, blob.cols] = True
     sky = float(np.dot(sky_horizontal_irradiance(image, exclude, valid), LUMA_REC709))
-    clear, ground = sun_direct_ratios(float(sun_centre(blob)[1]), blob.cues["log_ground_over_sky"], albedo=ground_albedo,
-                                      linke_turbidity=linke_turbidity)
-    if not (sky > 0.0 and math.isfinite(sky) and clear > 0.0 and measured > 0.0):
-        return {}
-    gains = {"clear_sky_gain": 1.0 + clear * sky / measured}
-    if ground is not None:
-        gains["ground_gain"] = 1.0 + ground * sky / measured
-    return gains
+    return sky / measured if measured > 0.0 else math.nan
 
 
 def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, params: RecoverParams,
@@ -584,9 +583,9 @@ def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, param
     """A recognised sun's gain — the prior's ``gain`` and its sky's ``g_sky``
     (:func:`sun_sky_gains`: the ground's where it reads, else the clear sky's) combined in log
     space with weight ``sun_sky_weight``, within ``[1, max_gain]`` — the gains used, the
-    prior's among them (none, and the prior's gain kept, when the weight is 0 or the sky has
-    nothing to scale), and ``g_sky`` (None then), which sets the disc's share."""
-    if params.sun_sky_weight <= 0.0:  # place and time: the sun step brings the sky, and sets the light's energy
+    prior's among them, and ``g_sky``, which sets the disc's share (none, None and the prior's
+    gain kept when the weight is 0 or the sky has nothing to scale)."""
+    if params.sun_sky_weight <= 0.0:
         return gain, {}, None
     gains = sun_sky_gains(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, ground_albedo=params.sun_ground_albedo, valid=valid)
     if not gains:

@@ -330,3 +330,22 @@ def sun_direct_ratios(sin_elevation: float, log_ground_over_sky: float, *, albed
     if not albedo > 0.0 or log_ground_over_sky == 0.0:
         return clear, None
     return clear, min(ground_direct_ratio(math.exp(log_ground_over_sky), sin_e, albedo), clear)
+
+
+def sun_gains_from_sky(sin_elevation: float, log_ground_over_sky: float, sky_over_clip: float, *, albedo: float = GROUND_ALBEDO,
+                       linke_turbidity: float = 3.0) -> dict[str, float]:
+    """A clipped sun's gains from the sky, ``g = 1 + (DNI/DHI) · E_sky,h / E_clip``: its blob
+    holds its clipped measure ``E_clip`` plus the direct beam, ``sky_over_clip`` =
+    ``E_sky,h / E_clip`` (the sky's diffuse horizontal irradiance over that measure), the
+    ratios :func:`sun_direct_ratios`'s at elevation ``e``: "clear_sky_gain" with the clear
+    sky's (an upper estimate: haze and cloud only lower the beam), "ground_gain" with the
+    ground's reading where there is one. Domain: as :func:`sun_direct_ratios`,
+    ``sky_over_clip`` ≥ 0; range: gains ≥ 1, none when ``sky_over_clip`` is not positive and
+    finite or there is no clear-sky ratio (nothing to scale)."""
+    clear, ground = sun_direct_ratios(sin_elevation, log_ground_over_sky, albedo=albedo, linke_turbidity=linke_turbidity)
+    if not (sky_over_clip > 0.0 and math.isfinite(sky_over_clip) and clear > 0.0):
+        return {}
+    gains = {"clear_sky_gain": 1.0 + clear * sky_over_clip}
+    if ground is not None:
+        gains["ground_gain"] = 1.0 + ground * sky_over_clip
+    return gains

@@ -247,8 +247,8 @@ def apply_sun(
        A sun the clipped-light estimate already gave energy to (``irradiance_source:
        "estimated"``) takes ``sqrt(E_estimate · E_sky)`` instead, cross-checked
        (:func:`cross_check`); with place and time the estimate holds no clear sky of its
-       own (:func:`envlight.jobs.photo.detect_photo` turns the estimate's clear-sky step
-       off), so the clear sky enters once, at the sun's true position.
+       own (:func:`envlight.jobs.photo.detect_photo` passes ``place_and_time`` to
+       :func:`envlight.recover.recover_clipped`), so the sky enters once, at the sun's true position.
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
     ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``

@@ -558,8 +558,8 @@ def test_a_sunny_photo_keeps_its_other_clipped_areas_measured() -> None:
 def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> None:
     """The sun's disc (``sun_core_deg`` around :func:`sun_centre`) receives at least the
     sky's direct beam, ``(g_sky − 1) E_clip`` (or all the excess when the sun's gain is below
-    its sky's), beyond the geometric share ``(10° / r)²``; with the sky's weight 0 (place and
-    time: the sun step sets the light's energy), that share only. Geometric metering +1 EV: a
+    its sky's), beyond the geometric share ``(10° / r)²``; with the sky's weight 0, or with
+    place and time (the sun step sets the light's energy), that share only. Geometric metering +1 EV: a
     blob of 22° / 14° radius (measured), whose geometric share alone, 0.20 / 0.51, would leave
     most of the beam spread."""
     from envlight.recover import _core_disc, sun_sky_gains
@@ -569,8 +569,8 @@ def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> No
     h, w = clipped.shape
     omega = row_solid_angles(h, w)
 
-    def disc_excess(params: RecoverParams) -> tuple[float, object]:
-        result = recover_clipped(photo, clipped, params)
+    def disc_excess(params: RecoverParams, place_and_time: bool = False) -> tuple[float, object]:
+        result = recover_clipped(photo, clipped, params, place_and_time=place_and_time)
         (sun,) = [e for e in result.estimates if e.kind == "sun"]
         rows, cols = _core_disc(sun_centre(sun.blob), params.sun_core_deg, h, w)
         added = luminance(result.image)[rows, cols].astype(np.float64) - luminance(photo)[rows, cols]
@@ -585,6 +585,8 @@ def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> No
     share = min(1.0, (RecoverParams().sun_disc_radius_deg / alone.blob.radius_deg) ** 2)
     assert share < 0.6 and min(beam, sun.gain - 1.0) > 1.5 * share * (sun.gain - 1.0)  # the beam is more than that share
     assert geometric == pytest.approx(share * (alone.gain - 1.0) * low, rel=0.1) and not alone.sky_gains
+    placed, sun_placed = disc_excess(RecoverParams(), place_and_time=True)
+    assert placed == pytest.approx(share * (sun_placed.gain - 1.0) * low, rel=0.1) and not sun_placed.sky_gains
 
 
 def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:
@@ -612,6 +614,8 @@ def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
     assert sun.gain == pytest.approx(prior_gain ** (1.0 - weight) * sky**weight, rel=rtol(np.float64))
     (alone,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_sky_weight=0.0)).estimates if e.kind == "sun"]
     assert not alone.sky_gains and alone.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
+    (placed,) = [e for e in recover_clipped(photo, clipped, place_and_time=True).estimates if e.kind == "sun"]  # the sun step brings the sky
+    assert not placed.sky_gains and placed.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
     assert all(not e.sky_gains for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
     key = next(light for light in detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]["lights"] if light.get("kind") == "sun")

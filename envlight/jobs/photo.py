@@ -146,7 +146,6 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     from envlight.clipping import recover_for_detect
     from envlight.detect import detect
     from envlight.metadata import PhotoMetadata
-    from envlight.recover import RecoverParams
     from envlight.rig import rig_document
     from envlight.sun import SunParams, annotate_document, apply_sun
 
@@ -159,10 +158,8 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
         image, clipped, valid, metadata, extra["yaw_deg"] = _rolled(image, clipped, valid, metadata, job.yaw_deg)
         as_loaded = False
     clip_level = panorama.clip_level
-    recover = job.recover
-    if metadata.has_place_and_time:  # the sun step brings the clear sky at the sun's true position: one clear sky per sun
-        recover = dataclasses.replace(recover or RecoverParams(), sun_sky_weight=0.0)
-    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=recover, valid=valid)
+    recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover, valid=valid,
+                                   place_and_time=metadata.has_place_and_time)  # then the sun step brings the sky: one per sun
     estimated = recovered is not None and bool(recovered.estimates)
     scoring = None
     if score is not None:  # the truth: the radiance detection measures (estimated, unknown area zeroed)
