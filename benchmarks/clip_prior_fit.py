@@ -47,8 +47,17 @@ from envlight.frame import (  # noqa: E402
     area_downsample,
     row_solid_angles,
 )
-from envlight.recover import FEATURES, MIN_MEASURED_SHARE, Prior, clipped_blobs, share_to_log_gain, sun_centre  # noqa: E402
-from envlight.solar import sky_horizontal_irradiance, sun_direct_ratios  # noqa: E402
+from envlight.recover import (  # noqa: E402
+    FEATURES,
+    MIN_MEASURED_SHARE,
+    Prior,
+    RecoverParams,
+    clipped_blobs,
+    share_to_log_gain,
+    sky_over_clip,
+    sun_centre,
+)
+from envlight.solar import sun_gains_from_sky  # noqa: E402
 
 
 def collect(folder: Path) -> dict[str, np.ndarray]:
@@ -84,7 +93,7 @@ def collect(folder: Path) -> dict[str, np.ndarray]:
                 rows["sun"].append(sun)
                 rows["radius"].append(blob.radius_deg)
                 rows["sun_sin"].append(float(sun_centre(blob)[1]))
-                rows["sky_over_clip"].append(sky_over_clip(pixels, blob, measured) if sun else np.nan)
+                rows["sky_over_clip"].append(sky_over_clip(pixels, blob, measured) if sun else np.nan)  # envlight.recover's
         print(f"collected {name}", file=sys.stderr)
     return {k: np.array(v) for k, v in rows.items()}
 
@@ -100,27 +109,20 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
     return blobs
 
 
-def sky_over_clip(pixels: np.ndarray, blob, measured: float) -> float:
-    """The sky's diffuse horizontal luminance irradiance outside ``blob`` over its clipped
-    measure (what envlight.recover.sun_sky_gains scales the direct/diffuse ratio by)."""
-    exclude = np.zeros(pixels.shape[:2], dtype=bool)
-    exclude[blob.rows, blob.cols] = True
-    return float(np.dot(sky_horizontal_irradiance(pixels, exclude), LUMA_REC709)) / measured
-
-
 #: The ground albedos tried by :func:`fit_ground_albedo`.
 ALBEDOS = np.geomspace(0.02, 0.5, 161)
 
 
 def sky_log_gains(data: dict[str, np.ndarray], albedo: float) -> tuple[np.ndarray, np.ndarray]:
-    """Each blob's log gains from the clear sky and from the ground (envlight.recover.sun_sky_gains
-    with ``albedo``), NaN where it has no sky measure (the ground's also where the photo has no
-    ground against sky)."""
+    """Each blob's log gains from the clear sky and from the ground (envlight.solar.sun_gains_from_sky
+    with ``albedo`` and the shipped turbidity, as envlight.recover.sun_sky_gains takes them), NaN
+    where it has none (no sky measure; the ground's also where the photo has no ground against sky)."""
     clear, ground = np.full(len(data["y"]), np.nan), np.full(len(data["y"]), np.nan)
     ground_over_sky = data["x"][:, FEATURES.index("log_ground_over_sky")]
     for i in np.flatnonzero(np.isfinite(data["sky_over_clip"])):
-        ratios = sun_direct_ratios(float(data["sun_sin"][i]), float(ground_over_sky[i]), albedo=albedo)
-        clear[i], ground[i] = (math.log(1.0 + r * data["sky_over_clip"][i]) if r is not None else np.nan for r in ratios)
+        gains = sun_gains_from_sky(float(data["sun_sin"][i]), float(ground_over_sky[i]), float(data["sky_over_clip"][i]), albedo=albedo,
+                                   linke_turbidity=RecoverParams().sun_linke_turbidity)
+        clear[i], ground[i] = (math.log(gains[key]) if key in gains else np.nan for key in ("clear_sky_gain", "ground_gain"))
     return clear, ground
 
 
@@ -215,7 +217,7 @@ def held_out(data: dict[str, np.ndarray], columns: list[int] | None, target: str
     return as_log_gain(pred, data, target)
 
 
-def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target: str = "log-gain", power: float = WEIGHT_POWER) -> Prior:
+def fit_prior(data: dict[str, np.ndarray], *, exclude: str | None = None, target: str = PAIR, power: float = WEIGHT_POWER) -> Prior:
     """The prior fitted on every scene but ``exclude`` (``target``: one of :data:`TARGETS`),
     its sigma the held-out
     RMS log error (energy-weighted) over the fitted scenes' own leave-one-out predictions."""

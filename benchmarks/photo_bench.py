@@ -23,11 +23,14 @@ Methods:
   truth's exposed radiance (run as HDR input): what a perfect energy estimate would give.
 
 Without ``--holdout`` the figures are in-sample: the shipped prior was fitted on these 28
-scenes. With ``--holdout BLOBS`` each scene is detected with the prior refitted on the
-other 27 scenes' blobs; the rest of the design (which cues, the pair of models, the sun
-test's thresholds with its blue sky, the disc share, the clear-sky step) was chosen on these
-scenes and stays in-sample — except the fit's weight power, picked for every scene on the
-other 27 (clip_prior_fit.WEIGHT_POWER).
+scenes. With ``--holdout BLOBS`` each scene is detected with the prior and the ground's
+albedo (``sun_ground_albedo``) refitted on the other 27 scenes' blobs
+(:func:`held_out_recover`); the rest of the design (which cues, the pair of models, the sun
+test's thresholds with its blue sky, the disc share, the others' cap, the sky's weight) was
+chosen on these scenes and stays in-sample. Two settings were also picked leave one scene
+out from several such runs (``benchmarks/nested_pick.py``), and the constants shipped are
+the picks: the fit's weight power (0.5 for all 28 scenes, clip_prior_fit.WEIGHT_POWER) and
+the sky's weight (0.75 for all 28 with the final estimate, RecoverParams.sun_sky_weight).
 
 Prints, per capture, the median (and mean) over scenes of each method's error, the number of
 sun scenes (:data:`SUN_SCENES` whose HDR has a dominant compact source, so a key light can
@@ -68,11 +71,16 @@ from envlight.recover import RecoverParams, recover_clipped  # noqa: E402
 METHODS = ("sh", "today", "new", "oracle")
 
 
-def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str) -> RecoverParams | None:
-    """The estimate's parameters for ``scene`` with the prior fitted on the other scenes'
-    blobs, or None (the shipped prior) without a blob collection — for every benchmark that
-    detects phone photos of the 28 scenes (``--holdout``)."""
-    return None if blobs is None else RecoverParams(prior=fit_prior(blobs, exclude=scene), sun_ground_albedo=fit_ground_albedo(blobs, exclude=scene))
+def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str, base: RecoverParams | None = None, *, target: str = PAIR,
+                     power: float = WEIGHT_POWER) -> RecoverParams | None:
+    """The estimate's parameters for ``scene`` (``base``'s, else the shipped ones) with what is
+    fitted from data — the prior (``target``, weights to ``power``) and the ground's albedo —
+    fitted on the other scenes' blobs; without a blob collection ``base`` as it is — for every
+    benchmark that detects phone photos of the 28 scenes (``--holdout``)."""
+    if blobs is None:
+        return base
+    return dataclasses.replace(base or RecoverParams(), prior=fit_prior(blobs, exclude=scene, target=target, power=power),
+                               sun_ground_albedo=fit_ground_albedo(blobs, exclude=scene))
 
 
 def job_for(method: str, recover: RecoverParams | None = None) -> DetectJob:
@@ -91,8 +99,8 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
-        shrink: float = RecoverParams.shrink, target: str = PAIR, overrides: dict[str, float] | None = None,
-        weight_power: float | None = None) -> list[dict[str, object]]:
+        shrink: float = RecoverParams.shrink, target: str = PAIR, overrides: dict[str, float | int] | None = None,
+        weight_power: float = WEIGHT_POWER) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only."""
     rows: list[dict[str, object]] = []
@@ -100,10 +108,8 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
     for name in names:
         truth = io.read_panorama(paths[name]).pixels
         reference: TruthReference = prepare_truth(truth, EvalParams())
-        recover = RecoverParams(shrink=shrink, **(overrides or {}))
-        if blobs is not None:
-            recover = dataclasses.replace(recover, prior=fit_prior(blobs, exclude=name, target=target, power=WEIGHT_POWER if weight_power is None else weight_power),  # held_out_recover, with trials
-                                          **{"sun_ground_albedo": fit_ground_albedo(blobs, exclude=name)} if "sun_ground_albedo" not in (overrides or {}) else {})
+        recover = held_out_recover(blobs, name, RecoverParams(shrink=shrink), target=target, power=weight_power)
+        recover = dataclasses.replace(recover, **(overrides or {}))  # trials override even what was fitted
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
@@ -205,8 +211,8 @@ def main() -> None:
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
     parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"with --holdout: what the prior models (shipped: {PAIR})")
-    parser.add_argument("--weight-power", type=float, help="with --holdout: the prior's fit weights, energy share to this power "
-                        "(default: clip_prior_fit.WEIGHT_POWER); benchmarks/nested_pick.py picks it per scene from several runs' CSVs")
+    parser.add_argument("--weight-power", type=float, default=WEIGHT_POWER, help="with --holdout: the prior's fit weights, energy share "
+                        f"to this power (shipped: {WEIGHT_POWER}); benchmarks/nested_pick.py picks it per scene from several runs' CSVs")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="a RecoverParams field for 'new' (trials), e.g. --set sun_disc_radius_deg=20")
     parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")
@@ -222,7 +228,8 @@ def main() -> None:
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
     with tempfile.TemporaryDirectory() as tmp:
-        overrides = {key: float(value) for key, value in (item.split("=") for item in args.set if item)}
+        defaults = RecoverParams()  # each value in its field's type (max_blobs=16 an int)
+        overrides = {key: type(getattr(defaults, key))(value) for key, value in (item.split("=") for item in args.set if item)}
         rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides,
                    weight_power=args.weight_power)
     report(rows, captures, methods, per_scene=args.per_scene)
