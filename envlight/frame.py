@@ -236,14 +236,16 @@ def angular_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def small_circle_centre(points: np.ndarray, weights: np.ndarray, *, min_points: int = 8) -> np.ndarray | None:
     """Centre of the small circle through unit vectors ``points`` ``(N, 3)``: the plane
     ``n · p = 1`` fitted by weighted least squares (a small circle of angular radius ``ρ``
-    about ``c`` is the plane ``c · p = cos ρ``), ``c = n / |n|``. Returns None for fewer than
-    ``min_points`` points, a degenerate fit or a circle wider than a hemisphere (``c · p`` ≤ 0
-    on average). Domain: unit vectors, weights ≥ 0; range: a unit vector or None."""
+    about ``c`` is the plane ``c · p = cos ρ``), ``c = n / |n|``: the centre on the side where
+    the circle is smaller than a hemisphere (a circle of radius ρ > 90° about ``c`` is the one
+    of radius 180° − ρ about ``−c``, which is returned). Returns None for fewer than
+    ``min_points`` points or a degenerate fit (a great circle, ``|n|`` → ∞). Domain: unit
+    vectors, weights ≥ 0; range: a unit vector or None."""
     if points.shape[0] < min_points:
         return None
     sw = np.sqrt(np.asarray(weights, dtype=np.float64))[:, None]
     normal, *_ = np.linalg.lstsq(points * sw, sw[:, 0], rcond=None)
     norm = float(np.linalg.norm(normal))
-    if not np.isfinite(norm) or norm <= 1.0:  # |n| = 1 / cos ρ ≥ 1 for any circle smaller than a hemisphere
+    if not np.isfinite(norm) or norm <= 1.0:  # |n| = 1 / |cos ρ| ≥ 1 for any small circle
         return None
     return normal / norm

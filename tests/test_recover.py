@@ -270,6 +270,20 @@ def test_small_circle_centre_refuses_too_few_or_degenerate_points() -> None:
     assert small_circle_centre(great, np.ones(20)) is None  # a great circle: no centre on either side
 
 
+def test_small_circle_centre_of_a_circle_wider_than_a_hemisphere_is_its_antipode() -> None:
+    """A circle of radius 120° about ``c`` is the circle of radius 60° about ``−c``: the
+    centre returned is ``−c``, the side where it is smaller than a hemisphere."""
+    centre = azimuth_elevation_to_direction(math.radians(30.0), math.radians(40.0))
+    u = np.cross(centre, [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(centre, u)
+    angles = np.linspace(0.0, 2.0 * math.pi, 24, endpoint=False)
+    r = math.radians(120.0)
+    points = math.cos(r) * centre + math.sin(r) * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v)
+    found = small_circle_centre(points, np.ones(24))
+    assert found is not None and float(angular_distance_deg(found, -centre)) < 1e-6
+
+
 def test_blob_cues_are_rotation_equivariant() -> None:
     """Rolling the panorama by whole columns turns the sun's direction with it and leaves every
     cue unchanged (the ring distances are measured on a strip rolled to the blob's centre)."""
