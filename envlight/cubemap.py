@@ -589,6 +589,12 @@ def equirect_to_layout(
 INVERSE_METHODS = ("bilinear", "nearest")
 
 
+def equirect_width(face_size: int, width: int | None = None) -> int:
+    """The panorama width :func:`cube_to_equirect` makes from faces of ``face_size`` texels:
+    ``width`` when given, else ``4 N`` capped at :data:`envlight.limits.MAX_EQUIRECT_WIDTH`."""
+    return int(width or min(4 * face_size, MAX_EQUIRECT_WIDTH))
+
+
 def cube_to_equirect(
     faces: tuple[np.ndarray, ...] | list[np.ndarray],
     width: int | None = None,
@@ -608,7 +614,7 @@ def cube_to_equirect(
     if len(faces) != 6 or any(f.shape != faces[0].shape for f in faces) or faces[0].shape[0] != faces[0].shape[1]:
         raise ImageShapeError("cube_to_equirect needs 6 square faces of the same shape")
     size = faces[0].shape[0]
-    width = int(width or min(4 * size, MAX_EQUIRECT_WIDTH))
+    width = equirect_width(size, width)
     if width < 2 or width % 2 or width > MAX_EQUIRECT_WIDTH:
         raise ParameterError(f"width={width!r} must be an even number in [2, {MAX_EQUIRECT_WIDTH}]")
     height = width // 2

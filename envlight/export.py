@@ -674,6 +674,6 @@ def export_text(rig: dict[str, Any], target: str, params: ExportParams | None = 
     """:func:`export_rig` serialised: deterministic JSON, or the script text."""
 
     document = export_rig(rig, target, params)
-    from envlight.io import dumps_json  # here: envlight export loads no image readers
+    from envlight.io import dumps_json  # here: importing envlight.export loads no image readers
 
     return document if isinstance(document, str) else dumps_json(document)

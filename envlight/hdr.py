@@ -577,7 +577,7 @@ def synthetic_exposures(codes: np.ndarray, schedule: Sequence[Exposure]) -> list
     ``codes``: ``(H, W, 3) uint8``; returns K ``uint8`` frames (OpenCV's ``convertTo`` with
     saturate_cast, as the thesis's implementation).
     """
-    from envlight.detect import contrast  # here: envlight hdr and the merge jobs load no detection
+    from envlight.detect import contrast  # here: importing envlight.hdr (the merge itself) loads no detection
 
     frames = []
     for e in schedule:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
-if TYPE_CHECKING:  # types only: envlight export reads rigs without loading detection or the readers
+if TYPE_CHECKING:  # types only: importing envlight.rig loads neither detection nor the readers
     from envlight.detect import DetectResult, Light
     from envlight.io import Panorama
 

@@ -21,12 +21,13 @@ from envlight.cubemap import (
     cube_to_equirect,
     detect_layout,
     equirect_to_layout,
+    equirect_width,
     prepare,
     split,
     to_half,
 )
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_choice
-from envlight.limits import MAX_EQUIRECT_WIDTH, InputLimits
+from envlight.limits import InputLimits
 from envlight.transfer import linear_to_srgb
 
 FORMATS = ("exr", "hdr", "png")
@@ -218,7 +219,7 @@ class EquirectWork:
         (width, height))."""
 
         faces, used, kind = read_cube(path, self.layout, self.vcross_style, self.max_pixels)
-        size = self.width if self.width is not None else min(4 * faces[0].shape[0], MAX_EQUIRECT_WIDTH)
+        size = equirect_width(faces[0].shape[0], self.width)
         if size * (size // 2) > self.max_pixels:
             raise ParameterError(f"{path}: a {size}x{size // 2} panorama has {size * (size // 2)} pixels, over --max-pixels={self.max_pixels} (give a smaller --width)")
         pano = cube_to_equirect(faces, size, filter=self.filter)
