@@ -92,5 +92,6 @@ def test_the_rules_catch_what_they_forbid() -> None:
     assert ISSUE_REFERENCE.search("# see issue 17") and ISSUE_REFERENCE.search("(issue-2 contract)") and ISSUE_REFERENCE.search("fixed in #12")
     assert not ISSUE_REFERENCE.search("# 16 lights, eq 4.2, 3 × 3 kernel") and not ISSUE_REFERENCE.search("opencv/opencv#24966")
     assert TIMING.search("# took 3 s") and TIMING.search("5 ms for an 8K JPEG") and TIMING.search("1.5x faster, measured once")
+    assert TIMING.search("36 → 8 µs a call") and TIMING.search("8 us per call") and TIMING.search("~4× faster at 8K")
     assert not TIMING.search("radiance relative to exposure time 1 s") and not TIMING.search("EV 0 = 1 s")
     assert _layer("cli.detect") == "cli" and _layer("detect") == "stages" and _layer("io.exr") == "io" and _layer("frame") == "base"

@@ -49,7 +49,7 @@ def _prepare_detection() -> None:
     method's Planckian table, and run the clipped-light estimate once on a tiny photo (its
     first call pays OpenCV's and LAPACK's set-up, which would otherwise fall on the first
     real photo)."""
-    from envlight import cct, draw, effects, metadata, recover, rig, sun  # noqa: F401
+    from envlight import cct, effects, recover, sun  # noqa: F401 (effects brings scoring)
 
     cct.planckian_table()
     tiny = np.full((32, 64, 3), 0.3, np.float32)
@@ -75,8 +75,8 @@ def prepare_detection() -> Future[None]:
 class Detection:
     """One photo's detection: ``image`` is the radiance the document was measured on (the
     estimated radiance of an LDR photo with clipped lights), ``as_loaded`` whether it is the
-    panorama's own pixels unchanged (no canvas, no yaw, no downsampling, no estimate: the
-    overlay's display image made early from them can be reused), ``scoring`` the adaptive
+    panorama's own pixels unchanged (no pseudo-HDR, no canvas, no yaw, no downsampling, no
+    estimate: the overlay's display image made early from them can be reused), ``scoring`` the adaptive
     step's truth of ``image`` in the making (None: the adaptive step prepares its own)."""
 
     image: np.ndarray
