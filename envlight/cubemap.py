@@ -236,8 +236,8 @@ def face_maps(size: int, width: int, height: int) -> tuple[tuple[np.ndarray, np.
     return grid_maps(centres, centres, width, height)
 
 
-#: Corner-map widths are padded to a multiple of this: ``cv2.remap`` (OpenCV 5.1) can be
-#: slower with odd map widths than with even ones (docs/performance.md).
+#: Corner-map widths are padded to a multiple of this: ``cv2.remap`` (OpenCV 5.1) was once
+#: measured slower with odd map widths; re-measured, not consistently (docs/performance.md).
 _MAP_COLUMN_MULTIPLE = 16
 
 

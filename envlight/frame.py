@@ -223,7 +223,8 @@ def angular_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle in degrees between directions ``a`` and ``b`` (``(..., 3)``, any length > 0).
 
     Uses ``atan2(|a x b|, a . b)``, accurate for small and near-antipodal angles (the cross
-    product written out, cheaper than ``np.cross`` on two 3-vectors: docs/performance.md).
+    product written out, cheaper than ``np.cross`` on two 3-vectors: docs/performance.md, with
+    the command that measures it).
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
