@@ -13,7 +13,10 @@ scene's blobs are predicted by the model fitted on the other 27.
 
 Prints the held-out error of ``log g`` (energy-weighted RMS, and the share of energy whose
 factor error is within 2×) for: no recovery (g = 1), the constant gain fitted on the other
-scenes, and each model; then the coefficients fitted on all 28 (what ships in
+scenes, and each model; the held-out residual's correlation with the ground and blue-sky
+cues; a recognised sun's gain from the sky — the clear sky's and the ground's, the ground's
+albedo fitted leave one scene out and on all 28 (what ships as
+:data:`envlight.solar.GROUND_ALBEDO`); then the coefficients fitted on all 28 (what ships in
 :data:`envlight.recover.PRIOR`).
 """
 
@@ -104,8 +107,8 @@ def load_blobs(path: Path) -> dict[str, np.ndarray]:
         with tempfile.TemporaryDirectory() as tmp:
             np.savez(path, **collect(Path(tmp)))
     blobs = dict(np.load(path))
-    if "sky_over_clip" not in blobs:
-        raise SystemExit(f"{path}: a blob collection from before the sun's sky measures; delete it to collect again")
+    if "sky_over_clip" not in blobs or blobs["x"].shape[1] != len(FEATURES):
+        raise SystemExit(f"{path}: a blob collection from another version of the cues; delete it to collect again")
     return blobs
 
 

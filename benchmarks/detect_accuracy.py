@@ -46,7 +46,8 @@ def phone_photo(radiance: np.ndarray, path: Path) -> Path:
 def main() -> None:
     import argparse
 
-    from photo_bench import held_out_recover, load_blobs
+    from clip_prior_fit import load_blobs
+    from photo_bench import held_out_recover
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="the phone rigs with the prior fitted on the other scenes")

@@ -260,7 +260,8 @@ def phone_table(blobs_npz: Path | None = None) -> None:
     (photo_bench's blob collection) each scene's clipped-light prior is fitted on the others."""
     import tempfile
 
-    from photo_bench import held_out_recover, load_blobs
+    from clip_prior_fit import load_blobs
+    from photo_bench import held_out_recover
 
     from envlight.capture import CaptureParams, photograph
 

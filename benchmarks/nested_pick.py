@@ -16,6 +16,9 @@ import sys
 
 
 def main(arguments: list[str]) -> int:
+    if len(arguments) < 2 or not all("=" in argument for argument in arguments):
+        print(__doc__.split("\n\n")[1], file=sys.stderr)
+        return 2
     runs = dict(argument.split("=", 1) for argument in arguments)
     errors = {}
     for value, path in runs.items():

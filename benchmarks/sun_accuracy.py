@@ -41,11 +41,10 @@ from envlight.evaluate import brute_force_irradiance, downsample_truth, fibonacc
 from envlight.frame import (  # noqa: E402
     LUMA_REC709,  # noqa: E402
     angular_distance_deg,
-    row_elevations,
     row_solid_angles,
 )
 from envlight.jobs import DetectJob, detect_file  # noqa: E402
-from envlight.solar import solar_position  # noqa: E402
+from envlight.solar import sky_horizontal_irradiance, solar_position  # noqa: E402
 from envlight.sun import SunParams  # noqa: E402
 
 SCENES = {"city": "morning", "sunrise": "morning", "sunset": "evening"}
@@ -106,12 +105,6 @@ def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: 
     Image.fromarray(rgb).save(path, quality=90, exif=exif, xmp=xmp)
 
 
-def sky_dhi(image: np.ndarray, exclude: np.ndarray) -> float:
-    h, w = image.shape[:2]
-    weight = (row_solid_angles(h, w) * np.maximum(np.sin(row_elevations(h)), 0.0))[:, None] * ~exclude
-    return float(np.einsum("hwc,hw->c", image.astype(np.float64), weight) @ LUMA_REC709)
-
-
 def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
     normals = fibonacci_normals(512)
     out.mkdir(parents=True, exist_ok=True)
@@ -121,7 +114,7 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
         truth = brute_force_irradiance(downsample_truth(hdr), normals)
         true_sun = detect(hdr).lights[0]
         hdr_result = detect(hdr)
-        true_ratio = true_sun.irradiance_luminance / sky_dhi(hdr, hdr_result.labels == true_sun.label)
+        true_ratio = true_sun.irradiance_luminance / float(np.dot(sky_horizontal_irradiance(hdr, hdr_result.labels == true_sun.label), LUMA_REC709))
         when = time_for_elevation(true_sun.elevation_deg, half)
         position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
         heading = (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
@@ -260,7 +253,7 @@ def main() -> None:
     if args.brackets:
         brackets(Path(args.out), args.rig)
         return
-    from photo_bench import load_blobs
+    from clip_prior_fit import load_blobs
 
     scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None)
     if args.pvlib:

@@ -47,7 +47,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from photo_bench import held_out_recover, load_blobs  # noqa: E402
+from clip_prior_fit import load_blobs  # noqa: E402
+from photo_bench import held_out_recover  # noqa: E402
 from scenes import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
