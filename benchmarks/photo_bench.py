@@ -2,7 +2,9 @@
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/photo_bench.py [--holdout blobs.npz]
 [--captures mean,geometric] [--scenes a,b] [--methods sh,today,new,oracle] [--per-scene]
-[--csv out.csv]``; ``--timing``: only the estimate's cost on 2K photos.
+[--csv out.csv] [--width 2048]``; ``--timing``: only the estimate's cost on 2K photos;
+``--width``: each HDR resampled to that width before it is photographed (a phone's photo
+clips at its own pixels: 2048 columns clip finer than 1024), scored against the HDR as it is.
 
 Scenes: the 8 of ``fixtures/corpus`` and the 20 of ``../shared/corpus-train`` (28 real
 HDRs, 1024×512). Each is photographed by :mod:`envlight.capture` under every capture of
@@ -100,9 +102,11 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
         shrink: float = RecoverParams.shrink, target: str = PAIR, overrides: dict[str, float | int] | None = None,
-        weight_power: float = WEIGHT_POWER) -> list[dict[str, object]]:
+        weight_power: float = WEIGHT_POWER, width: int | None = None) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
-    prior used on a scene is fitted on the other scenes only."""
+    prior used on a scene is fitted on the other scenes only; with ``width`` each HDR is
+    resampled to that width (area average down, bilinear up) before it is photographed,
+    and scored against the HDR as it is."""
     rows: list[dict[str, object]] = []
     paths = scene_paths()
     for name in names:
@@ -113,7 +117,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
-            io.write_image(path, photograph(truth, params))
+            io.write_image(path, photograph(truth if width is None else resampled(truth, width), params))
             photo = io.read_panorama(path)
             clipped_share = float(np.mean(at_clip_level(photo.pixels, 1.0)))
             for method in methods:
@@ -132,6 +136,14 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
                     "shadows": shadows, "sun": name in SUN_SCENES and reference.key_direction is not None, "clipped_share": clipped_share, "seconds": seconds,
                 })
     return rows
+
+
+def resampled(pixels: np.ndarray, width: int) -> np.ndarray:
+    """``pixels`` at ``width × width / 2``: area average down, bilinear up."""
+    import cv2
+
+    down = width < pixels.shape[1]
+    return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_AREA if down else cv2.INTER_LINEAR)
 
 
 def _median(values: list[float]) -> float:
@@ -171,13 +183,12 @@ def timing(repeat: int) -> None:
     """The estimate's cost on 2048×1024 photos (each scene's mean capture, upscaled): the
     median over scenes of ``detect_panorama`` with ``recover="prior"`` minus the same call
     with ``recover="none"``, timed alternately in one run (``repeat`` runs each)."""
-    import cv2
 
     paths = scene_paths()
     extra, alone = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for name in ("city", "noon_grass", "studio", "interior", "chinese_garden", "forest"):
-            truth = cv2.resize(io.read_panorama(paths[name]).pixels, (2048, 1024), interpolation=cv2.INTER_LINEAR)
+            truth = resampled(io.read_panorama(paths[name]).pixels, 2048)
             path = Path(tmp) / f"{name}.png"
             io.write_image(path, photograph(truth, CAPTURES["mean"]))
             photo = io.read_panorama(path)
@@ -215,6 +226,7 @@ def main() -> None:
                         f"to this power (shipped: {WEIGHT_POWER}); benchmarks/nested_pick.py picks it per scene from several runs' CSVs")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="a RecoverParams field for 'new' (trials), e.g. --set sun_disc_radius_deg=20")
+    parser.add_argument("--width", type=int, help="photograph each HDR resampled to this width (the truth stays as it is)")
     parser.add_argument("--timing", action="store_true", help="only the estimate's cost on 2K photos")
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
@@ -227,11 +239,14 @@ def main() -> None:
     names = [s for s in args.scenes.split(",") if s] or list(scene_paths())
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
+    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(captures) - set(CAPTURES))
+    if unknown:
+        parser.error(f"unknown --methods/--captures {', '.join(unknown)}: methods are {', '.join(METHODS)}; captures {', '.join(CAPTURES)}")
     with tempfile.TemporaryDirectory() as tmp:
         defaults = RecoverParams()  # each value in its field's type (max_blobs=16 an int)
         overrides = {key: type(getattr(defaults, key))(value) for key, value in (item.split("=") for item in args.set if item)}
         rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides,
-                   weight_power=args.weight_power)
+                   weight_power=args.weight_power, width=args.width)
     report(rows, captures, methods, per_scene=args.per_scene)
     if args.csv:
         with open(args.csv, "w", newline="") as handle:

@@ -137,7 +137,7 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     by_blob = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
     scene = {"total": total, "log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
-             "log_ground_over_sky": ground_over_sky(luma, clipped, valid), "blue_sky_share": _sky_cue(image, clipped, valid)}
+             "log_ground_over_sky": ground_over_sky(luma, clipped, valid), "blue_sky_share": float(np.nan_to_num(blue_sky_share(image, clipped, valid)))}  # 0: no sky in view
     blobs = []
     ring_clipped = clipped if valid is None else np.where(valid, clipped, 1.0)  # unknown pixels are no ring
     for index in order:
@@ -182,37 +182,36 @@ SKY_MIN_ELEVATION_DEG = 15.0
 BLUE_OVER_RED = 1.15
 
 
-def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None) -> float:
+def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None, *, min_level: float = 0.0) -> float:
     """The share of the photo's upper sky that is blue: over the known, unclipped pixels above
     :data:`SKY_MIN_ELEVATION_DEG`, the solid-angle share whose blue exceeds red by
-    :data:`BLUE_OVER_RED`. A clear sky is blue — Rayleigh scattering, radiance ∝ λ⁻⁴
-    (Strutt 1871, "On the light from the sky, its polarization and colour") puts several
-    times more blue than red into it — while a ceiling, a wall, foliage or an overcast sky
-    are not; a sun needs a sky (:class:`RecoverParams`, ``sun_min_blue_sky``). Domain:
-    ``image`` ``(H, W, 3)`` linear ≥ 0 (non-finite pixels count as not blue), ``clipped``
-    ``(H, W)`` in [0, 1] (pixels ≥ :data:`BLOB_CLIPPED` are not judged), ``valid`` optional
-    ``(H, W)`` bool; range [0, 1], or NaN when no pixel there is known and unclipped
-    (nothing to judge)."""
+    :data:`BLUE_OVER_RED` (and whose luminance is at least ``min_level`` × the photo's
+    solid-angle mean over its known pixels, clipped ones at their clipped value). A clear
+    sky is blue — Rayleigh scattering, radiance ∝ λ⁻⁴ (Strutt 1871, "On the light from the
+    sky, its polarization and colour") puts several times more blue than red into it — and
+    bright, one of the scene's main sources, while a ceiling, a wall, foliage or an overcast
+    sky are not blue and a dark room's bluish shadows are not bright; a sun needs a sky
+    (:class:`RecoverParams`, ``sun_min_blue_sky``, ``sun_min_sky_level``). Domain: ``image``
+    ``(H, W, 3)`` linear ≥ 0 (non-finite pixels count as not blue), ``clipped`` ``(H, W)`` in
+    [0, 1] (pixels ≥ :data:`BLOB_CLIPPED` are not judged), ``valid`` optional ``(H, W)``
+    bool, ``min_level`` ≥ 0; range [0, 1], or NaN when no pixel there is known and unclipped
+    (nothing to judge). Invariant under exposure (a common scale) and heading."""
     h, w = clipped.shape
+    omega_rows = row_solid_angles(h, w)
+    known = np.ones((h, w), bool) if valid is None else np.asarray(valid, dtype=bool)
     above = np.degrees(row_elevations(h)) > SKY_MIN_ELEVATION_DEG
-    judged = np.asarray(clipped[above]) < BLOB_CLIPPED
-    if valid is not None:
-        judged &= np.asarray(valid[above], dtype=bool)
-    weights = judged * row_solid_angles(h, w)[above][:, None]
+    weights = ((np.asarray(clipped[above]) < BLOB_CLIPPED) & known[above]) * omega_rows[above][:, None]
     total = float(np.sum(weights))
     if not total > 0.0:
         return math.nan
     sky = image[above]
     with np.errstate(invalid="ignore"):
         blue = sky[..., 2] > BLUE_OVER_RED * sky[..., 0]
+        if min_level > 0.0:
+            luma = np.nan_to_num(image.astype(np.float64) @ LUMA_REC709, nan=0.0, posinf=0.0)
+            mean = float(np.sum(np.where(known, luma, 0.0) * omega_rows[:, None])) / float(np.sum(known * omega_rows[:, None]))
+            blue &= luma[above] >= min_level * mean
     return float(np.sum(weights * blue)) / total
-
-
-def _sky_cue(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None) -> float:
-    """The ``blue_sky_share`` cue: :func:`blue_sky_share`, 0 when there is nothing to judge
-    (no unclipped, known pixel above :data:`SKY_MIN_ELEVATION_DEG`: no sky in view)."""
-    share = blue_sky_share(image, clipped, valid)
-    return 0.0 if math.isnan(share) else share
 
 
 def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.ndarray, label: int, rows: np.ndarray, cols: np.ndarray,
@@ -362,8 +361,11 @@ class RecoverParams:
         largest estimated energy qualifies, and only if that energy is at least
         ``sun_min_share`` of the scene's estimated total.
     sun_min_blue_sky: and only if at least this share of the photo's upper sky is blue
-        (the ``blue_sky_share`` cue, :func:`blue_sky_share`; 0 for a photo that shows no
+        (:func:`blue_sky_share` at ``sun_min_sky_level``; 0 for a photo that shows no
         unclipped sky above 15°): a sun, not a lamp, a window or a skylight seen from inside.
+    sun_min_sky_level: and a blue pixel counts for that test only if its luminance is at least
+        this share of the photo's mean (``min_level`` of :func:`blue_sky_share`): a daylit sky is
+        one of the scene's main sources, a dark room's bluish shadows are not a sky.
     sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
         first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
         surroundings of a lit wall.
@@ -394,11 +396,12 @@ class RecoverParams:
     max_gain: float = 1e4
     range_sigmas: float = 2.0
     sun_min_gain: float = 3.0
-    sun_min_ring: float = 0.25
+    sun_min_ring: float = 0.1
     sun_min_elevation_deg: float = -3.0
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
     sun_min_blue_sky: float = 0.4
+    sun_min_sky_level: float = 0.2
     sun_sky_weight: float = 0.75
     sun_linke_turbidity: float = 3.0
     sun_ground_albedo: float = GROUND_ALBEDO
@@ -420,6 +423,7 @@ class RecoverParams:
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
+        check_range("sun_min_sky_level", self.sun_min_sky_level, 0.0, None)
         check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
         check_range("sun_linke_turbidity", self.sun_linke_turbidity, 1.0, 10.0)
         check_range("sun_ground_albedo", self.sun_ground_albedo, 0.0, 1.0)
@@ -529,7 +533,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     b = blobs[top]
     if (gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
-            and b.cues["blue_sky_share"] >= params.sun_min_blue_sky):
+            and blue_sky_share(small_image, small_clipped, small_valid, min_level=params.sun_min_sky_level) >= params.sun_min_blue_sky):
         sun_index = top
     sun_gains: dict[str, float] = {}
     sky_gain = None

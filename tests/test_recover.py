@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -430,8 +431,15 @@ def test_blue_sky_share_reads_the_upper_sky_only() -> None:
     holes = blue_sky.copy()
     holes[2, :] = np.nan  # non-finite pixels count as not blue
     holes[3, :, 2] = np.inf  # ... an infinite blue is still bluer than red
-    share = blue_sky_share(holes, none)
-    assert 0.0 < share < 1.0 and math.isfinite(share)
+    for level in (0.0, 0.2):
+        share = blue_sky_share(holes, none, min_level=level)
+        assert 0.0 < share < 1.0 and math.isfinite(share)
+    # a dark blue sky over a bright ground: blue, but not bright enough at a level of the mean
+    dark = np.where((el > 0.0)[:, None, None], np.array([0.004, 0.006, 0.01], np.float32), np.array([0.5, 0.5, 0.5], np.float32))
+    dark = (dark * np.ones((h, w, 1), np.float32)).astype(np.float32)
+    assert blue_sky_share(dark, none) == 1.0
+    assert blue_sky_share(dark, none, min_level=0.2) == 0.0  # sky 0.0058 < 0.2 × mean 0.25
+    assert blue_sky_share(blue_sky, none, min_level=0.2) == 1.0
 
 
 def test_a_sun_needs_a_blue_sky() -> None:
@@ -452,6 +460,22 @@ def test_a_sun_needs_a_blue_sky() -> None:
         cues = at_sun.blob.cues
         assert math.exp(cues["log_ring1"]) >= params.sun_min_ring and cues["log_falloff"] >= params.sun_min_falloff
         assert at_sun.blob.elevation_deg >= params.sun_min_elevation_deg and cues["blue_sky_share"] < params.sun_min_blue_sky
+
+
+def test_a_lamp_in_a_dark_bluish_room_is_not_called_a_sun() -> None:
+    """The sunny scene's sun and aureole in a dark room (every sky pixel farther than 30°
+    from the sun at 1 %, its blue tint kept — a studio's dark ceiling, bluish in a phone's
+    white balance): its upper pixels are blue but not bright, and only the sky's level
+    (``sun_min_sky_level``) tells it from a sky — without it, the room's light is a sun."""
+    scene, truth = sunny_scene()
+    h, w = scene.shape[:2]
+    d = pixel_to_direction(np.arange(w)[None, :] + 0.5, np.arange(h)[:, None] + 0.5, w, h)
+    far = (np.degrees(np.arccos(np.clip(d @ np.asarray(truth["direction"]), -1.0, 1.0))) > 30.0) & (d[..., 1] > 0.0)
+    photo, clipped = photo_of(np.where(far[:, :, None], scene * np.float32(0.01), scene).astype(np.float32), MEAN)
+    params = RecoverParams()
+    assert blue_sky_share(photo, clipped) >= params.sun_min_blue_sky > blue_sky_share(photo, clipped, min_level=params.sun_min_sky_level)
+    assert not [e for e in recover_clipped(photo, clipped, params).estimates if e.kind == "sun"]
+    assert [e for e in recover_clipped(photo, clipped, replace(params, sun_min_sky_level=0.0)).estimates if e.kind == "sun"]
 
 
 def test_an_interior_skylight_is_not_called_a_sun() -> None:
@@ -496,10 +520,12 @@ def test_blue_sky_share_ignores_exposure_and_heading(seed: int, stops: int, roll
     rng = np.random.default_rng(seed)
     image = rng.uniform(0.0, 0.5, (32, 64, 3)).astype(np.float32)
     clipped = (rng.uniform(size=(32, 64)) < 0.2).astype(np.float32)
-    share = blue_sky_share(image, clipped)
-    assert 0.0 <= share <= 1.0
-    assert blue_sky_share(image * np.float32(scale), clipped) == pytest.approx(share, abs=1e-12)
-    assert blue_sky_share(np.roll(image, roll, axis=1), np.roll(clipped, roll, axis=1)) == pytest.approx(share, rel=rtol(np.float64))
+    for level in (0.0, 0.2, 1.0):
+        share = blue_sky_share(image, clipped, min_level=level)
+        assert 0.0 <= share <= 1.0
+        assert blue_sky_share(image * np.float32(scale), clipped, min_level=level) == pytest.approx(share, abs=1e-12)
+        assert blue_sky_share(np.roll(image, roll, axis=1), np.roll(clipped, roll, axis=1), min_level=level) == pytest.approx(share, rel=rtol(np.float64))
+    assert blue_sky_share(image, clipped, min_level=1.0) <= blue_sky_share(image, clipped, min_level=0.2) <= blue_sky_share(image, clipped)
 
 
 def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:
