@@ -469,6 +469,23 @@ def bound_canvas(metadata: PhotoMetadata, max_pixels: int) -> PhotoMetadata:
     return replace(metadata, crop=None, sources=sources, warnings=(*metadata.warnings, warning))
 
 
+def crop_for_image(metadata: PhotoMetadata, width: int, height: int) -> PhotoMetadata:
+    """``metadata`` without its GPano crop when the stored image (``width × height``) is not
+    the crop: a crop's image may be a scaled copy of it, but not of another shape — a 2:1
+    panorama that still carries its partial source's XMP (an editor's export, or
+    ``envlight hdr`` of a partial sphere, already in its canvas) would otherwise be
+    stretched into the crop. Shapes agree when the aspect ratios differ by less than 2 %
+    (or a pixel); else the image is taken as it is, and a warning says why."""
+    crop = metadata.crop
+    if crop is None or crop.is_full or width < 1 or height < 1:
+        return metadata
+    tolerance = max(0.02, 1.0 / min(width, height))
+    if abs((width / height) / (crop.width / crop.height) - 1.0) <= tolerance:
+        return metadata
+    warning = f"GPano crop {crop.width}x{crop.height} is not the shape of the stored {width}x{height} image; crop ignored"
+    sources = {k: v for k, v in metadata.sources.items() if k != "crop"}
+    return replace(metadata, crop=None, sources=sources, warnings=(*metadata.warnings, warning))
+
 
 def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Put a partial photo sphere's image into its full equirect canvas.

@@ -245,6 +245,84 @@ def test_partial_photo_sphere_unknown_area_is_neither_dark_nor_light(tmp_path: P
     assert document["input"]["width"] == 120  # the input block describes the file itself
 
 
+def test_crop_for_image_keeps_scaled_copies_and_drops_other_shapes() -> None:
+    from envlight.metadata import PhotoMetadata, crop_for_image
+
+    crop = PanoCrop(full_width=1024, full_height=512, left=0, top=64, width=1024, height=384)
+    metadata = PhotoMetadata(crop=crop, sources={"crop": "xmp"})
+    assert crop_for_image(metadata, 1024, 384) is metadata
+    assert crop_for_image(metadata, 512, 192) is metadata  # a half-size copy of the crop
+    assert crop_for_image(metadata, 513, 192) is metadata  # within a pixel
+    stale = crop_for_image(metadata, 1024, 512)  # already in its canvas, the partial source's XMP kept
+    assert stale.crop is None and "crop" not in stale.sources and "not the shape" in stale.warnings[-1]
+    assert crop_for_image(metadata, 0, 0) is metadata  # nothing to judge
+    full = PhotoMetadata(crop=PanoCrop(full_width=64, full_height=32, left=0, top=0, width=64, height=32))
+    assert crop_for_image(full, 10, 50) is full  # a whole panorama's "crop" places nothing
+
+
+def _partial_sphere(tmp_path: Path) -> tuple[Path, np.ndarray, PanoCrop]:
+    """A 256×128 scene stored as its 256×80 band (rows 24–104) with GPano XMP."""
+    rng = np.random.default_rng(3)
+    rgb = rng.uniform(40, 200, (128, 256, 3)).astype(np.uint8)
+    crop = PanoCrop(full_width=256, full_height=128, left=0, top=24, width=256, height=80)
+    xmp = gpano_xmp({"ProjectionType": "equirectangular", "FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128,
+                     "CroppedAreaLeftPixels": 0, "CroppedAreaTopPixels": 24,
+                     "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80})
+    return write_jpeg(tmp_path / "band.jpg", rgb[24:104], xmp=xmp), rgb, crop
+
+
+def test_read_sphere_places_a_partial_sphere_in_its_canvas(tmp_path: Path) -> None:
+    """The stored band lands in its rows of the full canvas, the rest 0; the codes the same;
+    a 2:1 image still carrying a crop's XMP is read as it is (its crop dropped)."""
+    from envlight.jobs.sphere import read_sphere, sphere_codes
+    from envlight.limits import InputLimits
+
+    path, _, crop = _partial_sphere(tmp_path)
+    stored = io.read_panorama(path, allow_aspect=True).pixels
+    panorama, placed_by = read_sphere(path)
+    assert placed_by == crop and panorama.pixels.shape == (128, 256, 3) and panorama.source_size == (256, 80)
+    np.testing.assert_array_equal(panorama.pixels[24:104], stored)
+    assert not panorama.pixels[:24].any() and not panorama.pixels[104:].any()
+    codes = sphere_codes(path, InputLimits())
+    assert codes.dtype == np.uint8 and codes.shape == (128, 256, 3)
+    np.testing.assert_array_equal(codes[24:104], io.read_codes(path, allow_aspect=True))
+    assert not codes[:24].any()
+    stale = gpano_xmp({"FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128, "CroppedAreaTopPixels": 24,
+                       "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80})
+    whole = write_jpeg(tmp_path / "whole.jpg", np.full((128, 256, 3), 90, np.uint8), xmp=stale)
+    as_is, none = read_sphere(whole, InputLimits())
+    assert none is None and as_is.pixels.shape == (128, 256, 3) and as_is.pixels.min() > 0
+
+
+def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """cubemap, hdr, preview and run on a GPano partial sphere (they refused it as not 2:1):
+    the cube map is the canvas's — its top face's centre, at the zenith the phone did not
+    see, is black, its front face's centre (azimuth 0, elevation 0) the photo's — and the
+    pseudo-HDR is the 2:1 canvas, which detect then reads as it is."""
+    from clitools import run_cli
+
+    from envlight.cubemap import CubemapParams, equirect_to_layout
+    from envlight.jobs.sphere import read_sphere
+
+    path, _, _ = _partial_sphere(tmp_path)
+    code, _, err = run_cli(["cubemap", str(path), "-o", str(tmp_path / "cube.exr"), "--layout", "faces", "--face-size", "32"], capsys)
+    assert code == 0, err
+    top = io.read_panorama(tmp_path / "cube_py.exr", allow_aspect=True).pixels
+    front = io.read_panorama(tmp_path / "cube_pz.exr", allow_aspect=True).pixels
+    assert not top[12:20, 12:20].any() and front[12:20, 12:20].min() > 0.0
+    faces, _, _ = equirect_to_layout(read_sphere(path)[0].pixels, CubemapParams(layout="faces", face_size=32))
+    np.testing.assert_allclose(front, faces["pz"], atol=2e-3)  # half floats on disk
+    code, _, err = run_cli(["hdr", str(path), "-o", str(tmp_path / "band.exr")], capsys)
+    assert code == 0, err
+    assert io.read_panorama(tmp_path / "band.exr").pixels.shape == (128, 256, 3)
+    document = detect_file(tmp_path / "band.exr", None, DetectJob()).document
+    assert document["metadata"]["crop"] is None and any("not the shape" in w for w in document["metadata"]["warnings"])
+    code, _, err = run_cli(["preview", str(path), "-o", str(tmp_path / "preview.png"), "--width", "32", "--height", "24"], capsys)
+    assert code == 0, err
+    code, _, err = run_cli(["run", str(path), "-o", str(tmp_path / "run")], capsys)
+    assert code == 0 and "ran detect, pseudo_hdr, cubemap" in err, err
+
+
 def test_gps_altitude_below_sea_level_and_missing_refs() -> None:
     from envlight.metadata import parse_gps
 

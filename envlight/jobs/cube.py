@@ -27,6 +27,7 @@ from envlight.cubemap import (
     to_half,
 )
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_choice
+from envlight.jobs.sphere import read_sphere, sphere_crop
 from envlight.limits import InputLimits
 from envlight.transfer import linear_to_srgb
 
@@ -94,10 +95,16 @@ def _prepare_quietly(width: int, height: int, params: CubemapParams) -> None:
 
 
 def read_prepared(path: str, params: CubemapParams, limits: InputLimits = InputLimits()) -> io.Panorama:
-    """``io.read_panorama``, with the cube maps for its size computed meanwhile in a thread
+    """``io.read_panorama`` (a partial photo sphere placed in its canvas:
+    :func:`envlight.jobs.sphere.read_sphere`), with the cube maps for its size computed meanwhile in a thread
     (they depend only on the header's size; a refused size starts no thread, and a file
     that fails to decode is reported without waiting for it)."""
     width, height = io.read_image_size(path)
+    crop = sphere_crop(path, limits)
+    if crop is not None:  # a partial photo sphere: its canvas's size is known once it is placed
+        panorama, _ = read_sphere(path, limits)
+        check_face_size(params.resolved_face_size(panorama.width), limits.max_pixels)
+        return panorama
     check_face_size(params.resolved_face_size(width), limits.max_pixels)
     worker = None
     if width * height <= limits.max_pixels and (limits.allow_aspect or width == 2 * height):

@@ -19,6 +19,7 @@ from envlight import io
 from envlight.errors import ImageShapeError, InputError, ParameterError
 from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, pseudo_hdr
 from envlight.hdr import exposure_times as checked_exposure_times
+from envlight.jobs.sphere import sphere_codes
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME, InputLimits
 
 PHYSICAL = f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds"
@@ -90,7 +91,7 @@ def ldr_codes(path: str, limits: InputLimits) -> np.ndarray | None:
     file (EXR, Radiance, a float TIFF), which has no codes to expand."""
     if Path(path).suffix.lower() in io.HDR_SUFFIXES:
         return None
-    raw = io.read_codes(path, **limits.read_options())  # once, straight from the decoder
+    raw = sphere_codes(path, limits)  # once, straight from the decoder (a partial sphere in its canvas)
     if raw.dtype == np.uint8:
         return np.ascontiguousarray(raw)
     if raw.dtype == np.uint16:  # 16-bit sRGB codes to 8 (the sRGB curve is the same at both depths)

@@ -121,12 +121,10 @@ def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMet
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, PhotoMetadata]:
     """Read a panorama and its photo-sphere metadata (a GPano-cropped partial panorama
     is accepted whatever its aspect ratio)."""
-    from envlight.metadata import PhotoMetadata, bound_canvas, parse_metadata
+    from envlight.jobs.sphere import sphere_metadata
+    from envlight.metadata import PhotoMetadata
 
-    metadata = PhotoMetadata()
-    if job.read_metadata:
-        raw = io.read_photo_metadata(path)
-        metadata = bound_canvas(parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems), job.limits.max_pixels)
+    metadata = sphere_metadata(path, job.limits) if job.read_metadata else PhotoMetadata()
     if metadata.crop is not None and not job.limits.allow_aspect:
         job = dataclasses.replace(job, limits=dataclasses.replace(job.limits, allow_aspect=True))
     prepare_detection()  # meanwhile: the decode below releases the GIL
