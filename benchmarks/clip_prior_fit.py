@@ -1,6 +1,6 @@
 """Fit the clipped-light energy prior of :mod:`envlight.recover`, held out by scene.
 
-Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/clip_prior_fit.py [--cache blobs.npz]``
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/clip_prior_fit.py [--cache blobs.npz] [--widths native,2048]``
 
 For each of the 28 real HDRs (``fixtures/corpus`` + ``../shared/corpus-train``) and each
 capture of :data:`envlight.capture.CAPTURES`, the photo's clipped blobs are found with
@@ -37,10 +37,10 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from scenes import SUN_SCENES, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
-from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
+from envlight.capture import CAPTURES, CaptureParams, exposure_scale, photograph  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
 from envlight.detect import luminance  # noqa: E402
 from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
@@ -63,49 +63,62 @@ from envlight.recover import (  # noqa: E402
 from envlight.solar import sun_gains_from_sky  # noqa: E402
 
 
-def collect(folder: Path) -> dict[str, np.ndarray]:
+def collect(folder: Path, widths: tuple[int | None, ...] = (None,)) -> dict[str, np.ndarray]:
+    """Every blob of every scene's photos; ``widths``: photograph each HDR as it is (None) or
+    resampled to that width (:func:`scenes.resampled`; its captures named ``capture@width``),
+    the blobs found at :attr:`RecoverParams.work_width` columns as the estimate finds them."""
     rows: dict[str, list] = {"scene": [], "capture": [], "x": [], "y": [], "weight": [], "sun": [], "radius": [], "sun_sin": [], "sky_over_clip": []}
     for name, path in scene_paths().items():
-        truth = io.read_panorama(path).pixels
-        key, _, _ = dominant_source(truth, EvalParams())
-        for capture, params in CAPTURES.items():
-            file = folder / f"{name}-{capture}.png"
-            io.write_image(file, photograph(truth, params))
-            photo = io.read_panorama(file, analysis_width=2048)
-            pixels = photo.pixels
-            clipped = photo.clipped if photo.clipped is not None else at_clip_level(pixels, 1.0).astype(np.float32)
-            h, w = clipped.shape
-            exposed = truth * np.float32(exposure_scale(truth, params))
-            if exposed.shape[1] != w:
-                exposed = area_downsample(exposed, w)
-            omega = row_solid_angles(h, w)
-            true_luma = luminance(exposed).astype(np.float64)
-            total_true = float(np.sum(true_luma * omega[:, None]))
-            for blob in clipped_blobs(pixels, clipped, min_share=0.0):
-                measured = float(np.dot(blob.irradiance, LUMA_REC709))
-                true = float(np.sum(true_luma[blob.rows, blob.cols] * omega[blob.rows]))
-                if not measured > 0.0 or not true > 0.0:
-                    continue
-                rows["scene"].append(name)
-                rows["capture"].append(capture)
-                rows["x"].append(blob.feature_vector())
-                rows["y"].append(np.log(true / measured))
-                rows["weight"].append(true / total_true)
-                near = key is not None and float(angular_distance_deg(np.asarray(blob.direction), key)) <= blob.radius_deg + 3.0
-                sun = bool(near and name in SUN_SCENES)
-                rows["sun"].append(sun)
-                rows["radius"].append(blob.radius_deg)
-                rows["sun_sin"].append(float(sun_centre(blob)[1]))
-                rows["sky_over_clip"].append(sky_over_clip(pixels, blob, measured) if sun else np.nan)  # envlight.recover's
+        hdr = io.read_panorama(path).pixels
+        for width in widths:
+            truth = hdr if width is None else resampled(hdr, width)
+            key, _, _ = dominant_source(truth, EvalParams())
+            for capture, params in CAPTURES.items():
+                _collect_photo(rows, folder / f"{name}-{capture}.png", name, truth, key, capture if width is None else f"{capture}@{width}", params)
         print(f"collected {name}", file=sys.stderr)
     return {k: np.array(v) for k, v in rows.items()}
 
 
-def load_blobs(path: Path) -> dict[str, np.ndarray]:
-    """The blob collection cached at ``path`` (collected and cached there first if missing)."""
+def _collect_photo(rows: dict[str, list], file: Path, name: str, truth: np.ndarray, key: np.ndarray | None, capture: str, params: CaptureParams) -> None:
+    """:func:`collect`'s rows for one photo of ``truth`` (written to ``file``, read back)."""
+    io.write_image(file, photograph(truth, params))
+    photo = io.read_panorama(file, analysis_width=2048)
+    pixels = photo.pixels
+    clipped = photo.clipped if photo.clipped is not None else at_clip_level(pixels, 1.0).astype(np.float32)
+    work_width = RecoverParams().work_width
+    if pixels.shape[1] > work_width:  # as recover_clipped sees a wider photo
+        pixels, clipped = (np.ascontiguousarray(area_downsample(a, work_width), dtype=np.float32) for a in (pixels, clipped))
+    h, w = clipped.shape
+    exposed = truth * np.float32(exposure_scale(truth, params))
+    if exposed.shape[1] != w:
+        exposed = area_downsample(exposed, w)
+    omega = row_solid_angles(h, w)
+    true_luma = luminance(exposed).astype(np.float64)
+    total_true = float(np.sum(true_luma * omega[:, None]))
+    for blob in clipped_blobs(pixels, clipped, min_share=0.0):
+        measured = float(np.dot(blob.irradiance, LUMA_REC709))
+        true = float(np.sum(true_luma[blob.rows, blob.cols] * omega[blob.rows]))
+        if not measured > 0.0 or not true > 0.0:
+            continue
+        rows["scene"].append(name)
+        rows["capture"].append(capture)
+        rows["x"].append(blob.feature_vector())
+        rows["y"].append(np.log(true / measured))
+        rows["weight"].append(true / total_true)
+        near = key is not None and float(angular_distance_deg(np.asarray(blob.direction), key)) <= blob.radius_deg + 3.0
+        sun = bool(near and name in SUN_SCENES)
+        rows["sun"].append(sun)
+        rows["radius"].append(blob.radius_deg)
+        rows["sun_sin"].append(float(sun_centre(blob)[1]))
+        rows["sky_over_clip"].append(sky_over_clip(pixels, blob, measured) if sun else np.nan)  # envlight.recover's
+
+
+def load_blobs(path: Path, widths: tuple[int | None, ...] = (None,)) -> dict[str, np.ndarray]:
+    """The blob collection cached at ``path`` (collected at ``widths`` and cached there first
+    if missing)."""
     if not path.exists():
         with tempfile.TemporaryDirectory() as tmp:
-            np.savez(path, **collect(Path(tmp)))
+            np.savez(path, **collect(Path(tmp), widths))
     blobs = dict(np.load(path))
     if "sky_over_clip" not in blobs or blobs["x"].shape[1] != len(FEATURES):
         raise SystemExit(f"{path}: a blob collection from another version of the cues; delete it to collect again")
@@ -250,12 +263,15 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, help="read the collected blobs from this .npz, or write them there")
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"what the printed prior models (shipped: {PAIR})")
     parser.add_argument("--weight-power", type=float, default=WEIGHT_POWER, help=f"fit weights: energy share to this power (shipped: {WEIGHT_POWER})")
+    parser.add_argument("--widths", default="", help="collect photos of each HDR resampled to these widths (comma-separated; "
+                        "'native': as it is), e.g. native,2048 (default: native); only when the blobs are collected, not read from --cache")
     args = parser.parse_args()
+    widths = tuple(None if w == "native" else int(w) for w in args.widths.split(",") if w) or (None,)
     if args.cache:
-        data = load_blobs(args.cache)
+        data = load_blobs(args.cache, widths)
     else:
         with tempfile.TemporaryDirectory() as tmp:
-            data = collect(Path(tmp))
+            data = collect(Path(tmp), widths)
     fitted_held_out = functools.partial(held_out, data, power=args.weight_power)
     y, weight = data["y"], data["weight"]
     big = weight >= MIN_SHARE

@@ -60,7 +60,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_prior, load_blobs  # noqa: E402
-from scenes import SUN_SCENES, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
@@ -136,14 +136,6 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
                     "shadows": shadows, "sun": name in SUN_SCENES and reference.key_direction is not None, "clipped_share": clipped_share, "seconds": seconds,
                 })
     return rows
-
-
-def resampled(pixels: np.ndarray, width: int) -> np.ndarray:
-    """``pixels`` at ``width × width / 2``: area average down, bilinear up."""
-    import cv2
-
-    down = width < pixels.shape[1]
-    return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_AREA if down else cv2.INTER_LINEAR)
 
 
 def _median(values: list[float]) -> float:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 CORPUS = ROOT / "fixtures" / "corpus"
 TRAIN = ROOT.parent / "shared" / "corpus-train"
@@ -17,3 +19,12 @@ def scene_paths() -> dict[str, Path]:
     paths = {p.stem: p for p in sorted(CORPUS.glob("*.exr"))}
     paths.update({p.stem: p for p in sorted(TRAIN.glob("*.hdr"))})
     return paths
+
+
+def resampled(pixels: np.ndarray, width: int) -> np.ndarray:
+    """``pixels`` at ``width × width / 2``: area average down, bilinear up (a scene
+    photographed at another width: the photo clips at its own pixels)."""
+    import cv2
+
+    down = width < pixels.shape[1]
+    return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_AREA if down else cv2.INTER_LINEAR)
