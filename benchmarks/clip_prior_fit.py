@@ -266,7 +266,10 @@ def main() -> None:
     parser.add_argument("--widths", default="", help="collect photos of each HDR resampled to these widths (comma-separated; "
                         "'native': as it is), e.g. native,2048 (default: native); only when the blobs are collected, not read from --cache")
     args = parser.parse_args()
-    widths = tuple(None if w == "native" else int(w) for w in args.widths.split(",") if w) or (None,)
+    try:
+        widths = tuple(None if w == "native" else int(w) for w in args.widths.split(",") if w) or (None,)
+    except ValueError:
+        parser.error(f"--widths {args.widths!r}: comma-separated widths in pixels or 'native'")
     if args.cache:
         data = load_blobs(args.cache, widths)
     else:

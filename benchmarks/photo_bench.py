@@ -114,16 +114,17 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         reference: TruthReference = prepare_truth(truth, EvalParams())
         recover = held_out_recover(blobs, name, RecoverParams(shrink=shrink), target=target, power=weight_power)
         recover = dataclasses.replace(recover, **(overrides or {}))  # trials override even what was fitted
+        photographed = truth if width is None else resampled(truth, width)
         for capture in captures:
             params = CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
-            io.write_image(path, photograph(truth if width is None else resampled(truth, width), params))
+            io.write_image(path, photograph(photographed, params))
             photo = io.read_panorama(path)
             clipped_share = float(np.mean(at_clip_level(photo.pixels, 1.0)))
             for method in methods:
                 start = time.perf_counter()
                 if method == "oracle":
-                    panorama = oracle_panorama(photo, truth, exposure_scale(truth, params))
+                    panorama = oracle_panorama(photo, photographed, exposure_scale(photographed, params))
                     _, _, document = detect_panorama(panorama, job_for("new"))
                 else:
                     _, _, document = detect_panorama(photo, job_for(method, recover))
@@ -168,14 +169,13 @@ def report(rows: list[dict[str, object]], captures: list[str], methods: list[str
     new_times = [float(r["seconds"]) for r in rows if r["method"] == "new"]
     today_times = [float(r["seconds"]) for r in rows if r["method"] == "today"]
     if new_times and today_times:
-        print(f"\ndetect_panorama median seconds per 1024×512 photo: today {_median(today_times):.3f}, new {_median(new_times):.3f}")
+        print(f"\ndetect_panorama median seconds per photo: today {_median(today_times):.3f}, new {_median(new_times):.3f}")
 
 
 def timing(repeat: int) -> None:
     """The estimate's cost on 2048×1024 photos (each scene's mean capture, upscaled): the
     median over scenes of ``detect_panorama`` with ``recover="prior"`` minus the same call
     with ``recover="none"``, timed alternately in one run (``repeat`` runs each)."""
-
     paths = scene_paths()
     extra, alone = [], []
     with tempfile.TemporaryDirectory() as tmp:

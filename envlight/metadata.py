@@ -463,10 +463,16 @@ def bound_canvas(metadata: PhotoMetadata, max_pixels: int) -> PhotoMetadata:
     crop = metadata.crop
     if crop is None or crop.full_width * crop.full_height <= max_pixels:
         return metadata
-    warning = (f"GPano full panorama {crop.full_width}x{crop.full_height} has {crop.full_width * crop.full_height} pixels, "
-               f"over --max-pixels={max_pixels}; crop ignored")
+    return without_crop(metadata, f"GPano full panorama {crop.full_width}x{crop.full_height} has {crop.full_width * crop.full_height} "
+                                  f"pixels, over --max-pixels={max_pixels}; crop ignored")
+
+
+def without_crop(metadata: PhotoMetadata, warning: str | None) -> PhotoMetadata:
+    """``metadata`` without its GPano crop (the image taken as it is), ``warning`` (if any)
+    added to its warnings."""
     sources = {k: v for k, v in metadata.sources.items() if k != "crop"}
-    return replace(metadata, crop=None, sources=sources, warnings=(*metadata.warnings, warning))
+    warnings = metadata.warnings if warning is None else (*metadata.warnings, warning)
+    return replace(metadata, crop=None, sources=sources, warnings=warnings)
 
 
 def crop_for_image(metadata: PhotoMetadata, width: int, height: int) -> PhotoMetadata:
@@ -477,14 +483,12 @@ def crop_for_image(metadata: PhotoMetadata, width: int, height: int) -> PhotoMet
     stretched into the crop. Shapes agree when the aspect ratios differ by less than 2 %
     (or a pixel); else the image is taken as it is, and a warning says why."""
     crop = metadata.crop
-    if crop is None or crop.is_full or width < 1 or height < 1:
+    if crop is None or width < 1 or height < 1:
         return metadata
     tolerance = max(0.02, 1.0 / min(width, height))
     if abs((width / height) / (crop.width / crop.height) - 1.0) <= tolerance:
         return metadata
-    warning = f"GPano crop {crop.width}x{crop.height} is not the shape of the stored {width}x{height} image; crop ignored"
-    sources = {k: v for k, v in metadata.sources.items() if k != "crop"}
-    return replace(metadata, crop=None, sources=sources, warnings=(*metadata.warnings, warning))
+    return without_crop(metadata, f"GPano crop {crop.width}x{crop.height} is not the shape of the stored {width}x{height} image; crop ignored")
 
 
 def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:

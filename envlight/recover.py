@@ -356,8 +356,8 @@ class RecoverParams:
         this many sigmas (the low end is always the measured, clipped value).
     sun_min_gain, sun_min_ring, sun_min_elevation_deg: a blob is a sun if its predicted gain
         is at least ``sun_min_gain``, the unclipped luminance just outside it at least
-        ``sun_min_ring`` × the clip level (an aureole or bright sky, not a lamp in a dark
-        room or a gap in foliage) and its core at or above this elevation; only the blob of
+        ``sun_min_ring`` × the clip level (an aureole or a bright sky around it, not a blob
+        in dark surroundings) and its core at or above this elevation; only the blob of
         largest estimated energy qualifies, and only if that energy is at least
         ``sun_min_share`` of the scene's estimated total.
     sun_min_blue_sky: and only if at least this share of the photo's upper sky is blue
@@ -533,7 +533,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     b = blobs[top]
     if (gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
-            and blue_sky_share(small_image, small_clipped, small_valid, min_level=params.sun_min_sky_level) >= params.sun_min_blue_sky):
+            and float(np.nan_to_num(blue_sky_share(small_image, small_clipped, small_valid, min_level=params.sun_min_sky_level))) >= params.sun_min_blue_sky):
         sun_index = top
     sun_gains: dict[str, float] = {}
     sky_gain = None

@@ -203,7 +203,7 @@ def test_tiny_crop_in_a_huge_canvas_is_analysed_at_a_bounded_size(tmp_path: Path
     2048x1024): the traced peak (214 MB measured) stays far below the 2 GB that the full
     canvas's four float32 planes alone would take."""
     from envlight.jobs import DEFAULT_ANALYSIS_WIDTH, quality_job
-    from envlight.jobs.photo import CANVAS_FACTOR, canvas_width
+    from envlight.jobs.sphere import CANVAS_FACTOR, canvas_width
 
     path = write_jpeg(tmp_path / "tiny_crop.jpg", scene(64, 128), xmp=_gpano_crop(16000, 8000, 128, 64, left=500, top=3000))
     tracemalloc.start()

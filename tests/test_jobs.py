@@ -199,9 +199,9 @@ def test_ldr_codes_reads_a_16_bit_image_once_to_the_codes_its_decode_gives(tmp_p
     raw[0, :3] = [[0, 0, 0], [65535, 65535, 65535], [128, 385, 386]]  # the ends and rounding edges
     path = tmp_path / "deep.png"
     cv2.imwrite(str(path), raw[:, :, ::-1])
-    codes = ldr_codes(str(path), InputLimits())
-    assert codes.dtype == np.uint8 and np.array_equal(codes, panorama_codes(io.read_panorama(path)))
+    codes, crop = ldr_codes(str(path), InputLimits())
+    assert crop is None and codes.dtype == np.uint8 and np.array_equal(codes, panorama_codes(io.read_panorama(path)))
     eight = tmp_path / "eight.png"
     cv2.imwrite(str(eight), codes[:, :, ::-1])
-    assert np.array_equal(ldr_codes(str(eight), InputLimits()), codes)
+    assert np.array_equal(ldr_codes(str(eight), InputLimits())[0], codes)
     assert ldr_codes(str(tmp_path / "x.exr"), InputLimits()) is None

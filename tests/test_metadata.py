@@ -252,41 +252,48 @@ def test_crop_for_image_keeps_scaled_copies_and_drops_other_shapes() -> None:
     metadata = PhotoMetadata(crop=crop, sources={"crop": "xmp"})
     assert crop_for_image(metadata, 1024, 384) is metadata
     assert crop_for_image(metadata, 512, 192) is metadata  # a half-size copy of the crop
-    assert crop_for_image(metadata, 513, 192) is metadata  # within a pixel
+    assert crop_for_image(metadata, 522, 192) is metadata  # within 2 % (2.72 vs 2.67)
+    assert crop_for_image(metadata, 525, 192).crop is None  # 2.5 % off
     stale = crop_for_image(metadata, 1024, 512)  # already in its canvas, the partial source's XMP kept
     assert stale.crop is None and "crop" not in stale.sources and "not the shape" in stale.warnings[-1]
     assert crop_for_image(metadata, 0, 0) is metadata  # nothing to judge
-    full = PhotoMetadata(crop=PanoCrop(full_width=64, full_height=32, left=0, top=0, width=64, height=32))
-    assert crop_for_image(full, 10, 50) is full  # a whole panorama's "crop" places nothing
+    tiny = PhotoMetadata(crop=PanoCrop(full_width=64, full_height=32, left=0, top=8, width=40, height=15))
+    assert crop_for_image(tiny, 41, 15) is tiny  # 2.5 % off, but within a pixel of 15 rows
+    assert crop_for_image(tiny, 44, 15).crop is None
 
 
-def _partial_sphere(tmp_path: Path) -> tuple[Path, np.ndarray, PanoCrop]:
-    """A 256×128 scene stored as its 256×80 band (rows 24–104) with GPano XMP."""
+def _partial_sphere(tmp_path: Path, *, left: int = 0, top: int = 24, width: int = 256, height: int = 80, name: str = "band") -> tuple[Path, PanoCrop]:
+    """A 256×128 scene stored as its ``width × height`` crop at (``left``, ``top``) with GPano XMP."""
     rng = np.random.default_rng(3)
     rgb = rng.uniform(40, 200, (128, 256, 3)).astype(np.uint8)
-    crop = PanoCrop(full_width=256, full_height=128, left=0, top=24, width=256, height=80)
+    crop = PanoCrop(full_width=256, full_height=128, left=left, top=top, width=width, height=height)
     xmp = gpano_xmp({"ProjectionType": "equirectangular", "FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128,
-                     "CroppedAreaLeftPixels": 0, "CroppedAreaTopPixels": 24,
-                     "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80})
-    return write_jpeg(tmp_path / "band.jpg", rgb[24:104], xmp=xmp), rgb, crop
+                     "CroppedAreaLeftPixels": left, "CroppedAreaTopPixels": top,
+                     "CroppedAreaImageWidthPixels": width, "CroppedAreaImageHeightPixels": height})
+    return write_jpeg(tmp_path / f"{name}.jpg", np.ascontiguousarray(rgb[top:top + height, left:left + width]), xmp=xmp), crop
 
 
 def test_read_sphere_places_a_partial_sphere_in_its_canvas(tmp_path: Path) -> None:
-    """The stored band lands in its rows of the full canvas, the rest 0; the codes the same;
-    a 2:1 image still carrying a crop's XMP is read as it is (its crop dropped)."""
-    from envlight.jobs.sphere import read_sphere, sphere_codes
+    """The stored band lands in its rows of the full canvas, the rest 0; its pseudo-HDR is the
+    band's own, placed (the unseen part does not enter the expansion); a 2:1 image still
+    carrying a crop's XMP is read as it is (its crop dropped)."""
+    from envlight.hdr import pseudo_hdr
+    from envlight.jobs.sphere import place_result, read_sphere, sphere_codes
     from envlight.limits import InputLimits
 
-    path, _, crop = _partial_sphere(tmp_path)
+    path, crop = _partial_sphere(tmp_path)
     stored = io.read_panorama(path, allow_aspect=True).pixels
     panorama, placed_by = read_sphere(path)
     assert placed_by == crop and panorama.pixels.shape == (128, 256, 3) and panorama.source_size == (256, 80)
     np.testing.assert_array_equal(panorama.pixels[24:104], stored)
     assert not panorama.pixels[:24].any() and not panorama.pixels[104:].any()
-    codes = sphere_codes(path, InputLimits())
-    assert codes.dtype == np.uint8 and codes.shape == (128, 256, 3)
-    np.testing.assert_array_equal(codes[24:104], io.read_codes(path, allow_aspect=True))
-    assert not codes[:24].any()
+    codes, code_crop = sphere_codes(path, InputLimits())
+    assert code_crop == crop and codes.shape == (80, 256, 3)
+    alone = pseudo_hdr(codes)
+    placed = place_result(alone, crop)
+    np.testing.assert_array_equal(placed.radiance[24:104], alone.radiance)
+    assert not placed.radiance[:24].any() and not placed.clipped[:24].any() and not placed.underexposed[104:].any()
+    assert place_result(alone, None) is alone
     stale = gpano_xmp({"FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128, "CroppedAreaTopPixels": 24,
                        "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80})
     whole = write_jpeg(tmp_path / "whole.jpg", np.full((128, 256, 3), 90, np.uint8), xmp=stale)
@@ -294,17 +301,34 @@ def test_read_sphere_places_a_partial_sphere_in_its_canvas(tmp_path: Path) -> No
     assert none is None and as_is.pixels.shape == (128, 256, 3) and as_is.pixels.min() > 0
 
 
-def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_crop_the_limits_drop_is_refused_with_the_reason(tmp_path: Path) -> None:
+    """Under a --max-pixels smaller than its canvas the crop is ignored; the 256×80 image is
+    then not a panorama, and the error says why (not only "not 2:1")."""
+    from envlight.errors import ImageShapeError
+    from envlight.jobs.sphere import read_sphere
+    from envlight.limits import InputLimits
+
+    path, _ = _partial_sphere(tmp_path)
+    with pytest.raises(ImageShapeError, match="over --max-pixels=30000; crop ignored, and the 256x80 image is not a 2:1"):
+        read_sphere(path, InputLimits(max_pixels=30000))
+    stretched, crop = read_sphere(path, InputLimits(allow_aspect=True, max_pixels=30000))
+    assert crop is None and stretched.pixels.shape == (80, 256, 3)
+
+
+def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     """cubemap, hdr, preview and run on a GPano partial sphere (they refused it as not 2:1):
     the cube map is the canvas's — its top face's centre, at the zenith the phone did not
-    see, is black, its front face's centre (azimuth 0, elevation 0) the photo's — and the
-    pseudo-HDR is the 2:1 canvas, which detect then reads as it is."""
+    see, is black, its front face the canvas's — the pseudo-HDR is the 2:1 canvas, which
+    detect and run's cube map take as it is, also for a crop of nearly 2:1 (200×100 in
+    256×128) that an aspect test alone would place a second time; the preview renders the
+    canvas."""
     from clitools import run_cli
 
+    import envlight.preview
     from envlight.cubemap import CubemapParams, equirect_to_layout
     from envlight.jobs.sphere import read_sphere
 
-    path, _, _ = _partial_sphere(tmp_path)
+    path, _ = _partial_sphere(tmp_path)
     code, _, err = run_cli(["cubemap", str(path), "-o", str(tmp_path / "cube.exr"), "--layout", "faces", "--face-size", "32"], capsys)
     assert code == 0, err
     top = io.read_panorama(tmp_path / "cube_py.exr", allow_aspect=True).pixels
@@ -312,15 +336,30 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     assert not top[12:20, 12:20].any() and front[12:20, 12:20].min() > 0.0
     faces, _, _ = equirect_to_layout(read_sphere(path)[0].pixels, CubemapParams(layout="faces", face_size=32))
     np.testing.assert_allclose(front, faces["pz"], atol=2e-3)  # half floats on disk
-    code, _, err = run_cli(["hdr", str(path), "-o", str(tmp_path / "band.exr")], capsys)
-    assert code == 0, err
-    assert io.read_panorama(tmp_path / "band.exr").pixels.shape == (128, 256, 3)
+    near, near_crop = _partial_sphere(tmp_path, left=28, top=14, width=200, height=100, name="near")
+    for source in (path, near):
+        code, _, err = run_cli(["hdr", str(source), "-o", str(tmp_path / f"{source.stem}.exr")], capsys)
+        assert code == 0, err
+        merged, crop = read_sphere(tmp_path / f"{source.stem}.exr")
+        assert crop is None and merged.pixels.shape == (128, 256, 3)
+    merged = io.read_panorama(tmp_path / "near.exr").pixels
+    known = merged.max(axis=2) > 0
+    assert known[14:114, 28:228].mean() > 0.99 and not known[:14].any() and not known[:, :28].any()
     document = detect_file(tmp_path / "band.exr", None, DetectJob()).document
-    assert document["metadata"]["crop"] is None and any("not the shape" in w for w in document["metadata"]["warnings"])
+    assert document["metadata"]["crop"] is None and not document["metadata"]["warnings"]
+    shown: list[np.ndarray] = []
+    render = envlight.preview.render_preview
+    monkeypatch.setattr(envlight.preview, "render_preview", lambda doc, pixels, params: shown.append(pixels) or render(doc, pixels, params))
     code, _, err = run_cli(["preview", str(path), "-o", str(tmp_path / "preview.png"), "--width", "32", "--height", "24"], capsys)
     assert code == 0, err
-    code, _, err = run_cli(["run", str(path), "-o", str(tmp_path / "run")], capsys)
+    assert shown[0].shape == (128, 256, 3) and not shown[0][:24].any() and shown[0][24:104].min() > 0.0
+    code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
     assert code == 0 and "ran detect, pseudo_hdr, cubemap" in err, err
+    code, _, err = run_cli(["cubemap", str(near), "-o", str(tmp_path / "near_cube.exr")], capsys)
+    assert code == 0, err
+    ran = io.read_panorama(tmp_path / "run" / "near" / "cubemap.exr", allow_aspect=True).pixels.max(axis=2) > 0
+    direct = io.read_panorama(tmp_path / "near_cube.exr", allow_aspect=True).pixels.max(axis=2) > 0
+    assert (ran & direct).sum() / (ran | direct).sum() > 0.97  # the same part of the sphere seen
 
 
 def test_gps_altitude_below_sea_level_and_missing_refs() -> None:

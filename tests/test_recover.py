@@ -440,6 +440,15 @@ def test_blue_sky_share_reads_the_upper_sky_only() -> None:
     assert blue_sky_share(dark, none) == 1.0
     assert blue_sky_share(dark, none, min_level=0.2) == 0.0  # sky 0.0058 < 0.2 × mean 0.25
     assert blue_sky_share(blue_sky, none, min_level=0.2) == 1.0
+    # the mean is over solid angle, and over the known pixels only
+    dim = np.where((el > 0.0)[:, None, None], np.array([0.04, 0.06, 0.1], np.float32), np.array([0.1, 0.1, 0.1], np.float32))
+    dim = (dim * np.ones((h, w, 1), np.float32)).astype(np.float32)
+    dim[-1] = 30.0  # the nadir row: 1/64 of the rows, 0.06 % of the sphere
+    assert blue_sky_share(dim, none, min_level=0.2) == 1.0  # mean 0.097 by solid angle (0.55 by rows)
+    dim[h // 2 + 4: h // 2 + 8] = 100.0  # a bright band the partial sphere did not see
+    unseen = np.ones((h, w), bool)
+    unseen[h // 2 + 4: h // 2 + 8] = False
+    assert blue_sky_share(dim, none, unseen, min_level=0.2) == 1.0 and blue_sky_share(dim, none, min_level=0.2) == 0.0
 
 
 def test_a_sun_needs_a_blue_sky() -> None:
@@ -449,8 +458,10 @@ def test_a_sun_needs_a_blue_sky() -> None:
     for capture in (MEAN, GEOMETRIC):
         sun, photo = the_sun(scene, capture)
         assert sun.blob.cues["blue_sky_share"] > 0.9  # the synthetic sky: B/R = 1.6
+        assert blue_sky_share(photo, at_clip_level(photo, 1.0).astype(np.float32), min_level=RecoverParams().sun_min_sky_level) > 0.9
         grey_photo, grey_clipped = photo_of(_grey_sky(scene), capture)
         assert blue_sky_share(grey_photo, grey_clipped) < 0.05  # JPEG chroma noise only
+        assert blue_sky_share(grey_photo, grey_clipped, min_level=RecoverParams().sun_min_sky_level) < 0.05
         estimates = recover_clipped(grey_photo, grey_clipped).estimates
         assert not [e for e in estimates if e.kind == "sun"]
         assert all(e.blob.cues["blue_sky_share"] == blue_sky_share(grey_photo, grey_clipped) for e in estimates)  # a scene cue
@@ -460,6 +471,23 @@ def test_a_sun_needs_a_blue_sky() -> None:
         cues = at_sun.blob.cues
         assert math.exp(cues["log_ring1"]) >= params.sun_min_ring and cues["log_falloff"] >= params.sun_min_falloff
         assert at_sun.blob.elevation_deg >= params.sun_min_elevation_deg and cues["blue_sky_share"] < params.sun_min_blue_sky
+
+
+def test_a_sun_with_a_sharp_edged_core_is_a_sun() -> None:
+    """The sunny scene with everything within 2° of the sun ten times brighter: the clipped
+    core ends where the light drops tenfold, its ring reads about 0.2 of the clip — as a real
+    sun's photographed 2048 wide can (chinese_garden under geometric metering, 0.249) — and
+    it is still a sun; the ring's bound (``sun_min_ring`` 0.1) keeps only blobs in dark
+    surroundings out."""
+    scene, truth = sunny_scene()
+    h, w = scene.shape[:2]
+    d = pixel_to_direction(np.arange(w)[None, :] + 0.5, np.arange(h)[:, None] + 0.5, w, h)
+    near = np.degrees(np.arccos(np.clip(d @ np.asarray(truth["direction"]), -1.0, 1.0))) <= 2.0
+    photo, clipped = photo_of(np.where(near[:, :, None], scene * np.float32(10.0), scene).astype(np.float32), MEAN)
+    sun, = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
+    ring = math.exp(sun.blob.cues["log_ring1"])
+    assert RecoverParams().sun_min_ring <= ring < 0.25
+    assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), np.asarray(truth["direction"]))) < 1.0
 
 
 def test_a_lamp_in_a_dark_bluish_room_is_not_called_a_sun() -> None:

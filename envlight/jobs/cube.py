@@ -27,7 +27,7 @@ from envlight.cubemap import (
     to_half,
 )
 from envlight.errors import ImageShapeError, InputError, ParameterError, check_choice
-from envlight.jobs.sphere import read_sphere, sphere_crop
+from envlight.jobs.sphere import canvas_width, read_sphere, sphere_metadata
 from envlight.limits import InputLimits
 from envlight.transfer import linear_to_srgb
 
@@ -96,21 +96,20 @@ def _prepare_quietly(width: int, height: int, params: CubemapParams) -> None:
 
 def read_prepared(path: str, params: CubemapParams, limits: InputLimits = InputLimits()) -> io.Panorama:
     """``io.read_panorama`` (a partial photo sphere placed in its canvas:
-    :func:`envlight.jobs.sphere.read_sphere`), with the cube maps for its size computed meanwhile in a thread
-    (they depend only on the header's size; a refused size starts no thread, and a file
-    that fails to decode is reported without waiting for it)."""
+    :func:`envlight.jobs.sphere.read_sphere`), with the cube maps for its size computed
+    meanwhile in a thread (they depend only on the header's size, or the canvas's; a refused
+    size starts no thread, and a file that fails to decode is reported without waiting for it)."""
     width, height = io.read_image_size(path)
-    crop = sphere_crop(path, limits)
-    if crop is not None:  # a partial photo sphere: its canvas's size is known once it is placed
-        panorama, _ = read_sphere(path, limits)
-        check_face_size(params.resolved_face_size(panorama.width), limits.max_pixels)
-        return panorama
+    metadata = sphere_metadata(path, limits)
+    if metadata.crop is not None:  # the maps are for its canvas
+        width = canvas_width(metadata.crop, (height, width), None)
+        height = width // 2
     check_face_size(params.resolved_face_size(width), limits.max_pixels)
     worker = None
     if width * height <= limits.max_pixels and (limits.allow_aspect or width == 2 * height):
         worker = threading.Thread(target=_prepare_quietly, args=(width, height, params), daemon=True)
         worker.start()
-    panorama = io.read_panorama(path, **limits.read_options())
+    panorama, _ = read_sphere(path, limits, metadata)
     # joined only for a panorama that decoded: a 69-byte PNG claiming 16384x8192 is refused
     # at once instead of after seconds and gigabytes of maps for the size its header claims
     # (the daemon thread is abandoned, and ends with the process)

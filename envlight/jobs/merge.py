@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,8 +19,11 @@ from envlight import io
 from envlight.errors import ImageShapeError, InputError, ParameterError
 from envlight.hdr import HDRResult, MergeParams, PseudoHDRParams, ev_times, merge_bracket, pseudo_hdr
 from envlight.hdr import exposure_times as checked_exposure_times
-from envlight.jobs.sphere import sphere_codes
+from envlight.jobs.sphere import place_result, sphere_codes
 from envlight.limits import MAX_EXPOSURE_TIME, MIN_EXPOSURE_TIME, InputLimits
+
+if TYPE_CHECKING:
+    from envlight.metadata import PanoCrop
 
 PHYSICAL = f"[{MIN_EXPOSURE_TIME:g}, {MAX_EXPOSURE_TIME:g}] seconds"
 
@@ -85,17 +88,19 @@ def _exif_times(paths: tuple[str, ...]) -> list[float]:
     return times
 
 
-def ldr_codes(path: str, limits: InputLimits) -> np.ndarray | None:
+def ldr_codes(path: str, limits: InputLimits) -> tuple[np.ndarray, PanoCrop | None] | None:
     """The 8-bit codes ``(H, W, 3) uint8`` of an LDR image, as the pseudo-HDR takes them (a
-    16-bit image rounded to 8 bits: the thesis works on 8-bit images), or None for an HDR
+    16-bit image rounded to 8 bits: the thesis works on 8-bit images), and the GPano crop of
+    a partial photo sphere, whose expansion is then placed in its canvas
+    (:func:`envlight.jobs.sphere.place_result`; None: a whole panorama); or None for an HDR
     file (EXR, Radiance, a float TIFF), which has no codes to expand."""
     if Path(path).suffix.lower() in io.HDR_SUFFIXES:
         return None
-    raw = sphere_codes(path, limits)  # once, straight from the decoder (a partial sphere in its canvas)
+    raw, crop = sphere_codes(path, limits)  # once, straight from the decoder
     if raw.dtype == np.uint8:
-        return np.ascontiguousarray(raw)
+        return np.ascontiguousarray(raw), crop
     if raw.dtype == np.uint16:  # 16-bit sRGB codes to 8 (the sRGB curve is the same at both depths)
-        return np.rint(raw.astype(np.float32) / np.float32(257.0)).astype(np.uint8)
+        return np.rint(raw.astype(np.float32) / np.float32(257.0)).astype(np.uint8), crop
     return None  # a float image (a float TIFF) is read as HDR: no codes
 
 
@@ -123,22 +128,23 @@ class MergeWork:
     mask: bool = True
     limits: InputLimits = field(default_factory=InputLimits)
 
-    def merge(self, inputs: tuple[str, ...]) -> tuple[HDRResult, str | None]:
-        """The merge of ``inputs`` and where its exposure times came from (None: a
-        pseudo-HDR's schedule)."""
+    def merge(self, inputs: tuple[str, ...]) -> tuple[HDRResult, str | None, bool]:
+        """The merge of ``inputs``, where its exposure times came from (None: a pseudo-HDR's
+        schedule) and whether it was placed in a partial photo sphere's canvas."""
         if isinstance(self.params, PseudoHDRParams):
-            codes = ldr_codes(inputs[0], self.limits)
-            if codes is None:
+            got = ldr_codes(inputs[0], self.limits)
+            if got is None:
                 raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
-            return pseudo_hdr(codes, self.params), None
+            codes, crop = got
+            return place_result(pseudo_hdr(codes, self.params), crop), None, crop is not None
         check_sizes(inputs)  # missing/unreadable files first, with the usual message
         times, source = frame_times(inputs, self.exposure_times, self.ev)
         frames = [io.read_ldr_frame(path, **self.limits.read_options()) for path in inputs]
-        return merge_bracket(frames, times, self.params), source
+        return merge_bracket(frames, times, self.params), source, False
 
     def __call__(self, inputs: tuple[str, ...], output: Path) -> tuple[HDRResult, dict[str, Any]]:
         """Merge ``inputs`` into ``output`` (and its mask); returns the result and its JSON
         summary (:meth:`HDRResult.summary` and what was written)."""
-        result, source = self.merge(inputs)
-        written = io.write_merge(output, result, inputs, times_source=source, half=self.half, mask=self.mask)
+        result, source, placed = self.merge(inputs)
+        written = io.write_merge(output, result, inputs, times_source=source, half=self.half, mask=self.mask, placed=placed)
         return result, result.summary() | written

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -24,11 +23,12 @@ import numpy as np
 
 from envlight import io
 from envlight.jobs.artefacts import write_detect_artefacts
-from envlight.jobs.options import DEFAULT_ANALYSIS_WIDTH, DetectJob
+from envlight.jobs.options import DetectJob
+from envlight.jobs.sphere import place_sphere, sphere_metadata
 
 if TYPE_CHECKING:  # types only: effects and sun (and what only they use) load in prepare_detection's thread
     from envlight.detect import DetectResult
-    from envlight.metadata import Crop, PhotoMetadata
+    from envlight.metadata import PhotoMetadata
     from envlight.scoring import Scorer
 
 
@@ -121,7 +121,6 @@ def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMet
 def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, PhotoMetadata]:
     """Read a panorama and its photo-sphere metadata (a GPano-cropped partial panorama
     is accepted whatever its aspect ratio)."""
-    from envlight.jobs.sphere import sphere_metadata
     from envlight.metadata import PhotoMetadata
 
     metadata = sphere_metadata(path, job.limits) if job.read_metadata else PhotoMetadata()
@@ -185,7 +184,6 @@ def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetad
     and a ``valid`` mask; ``reference`` is what the document's pixel coordinates refer to
     (the canvas then); ``as_loaded``: ``image`` is ``panorama.pixels`` itself."""
     from envlight.clipping import analysis_image, at_clip_level
-    from envlight.metadata import place_in_canvas
 
     clip_level = panorama.clip_level
     if metadata.crop is None:
@@ -198,7 +196,7 @@ def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetad
         at_clip = at_clip_level(planes, clip_level)
     if at_clip is not None:
         planes = np.concatenate([planes, at_clip[:, :, None]], axis=2)
-    canvas, valid = place_in_canvas(planes, metadata.crop, analysis_width=canvas_width(metadata.crop, planes.shape[:2], job.analysis_width))
+    canvas, valid = place_sphere(planes, metadata.crop, job.analysis_width)
     image = np.ascontiguousarray(canvas[:, :, :3])
     clipped = np.ascontiguousarray(canvas[:, :, 3]) if at_clip is not None else None
     full = np.broadcast_to(np.zeros((1, 1, 3), np.float32), (metadata.crop.full_height, metadata.crop.full_width, 3))
@@ -221,22 +219,6 @@ def _rolled(image: np.ndarray, clipped: np.ndarray | None, valid: np.ndarray | N
     if metadata.heading_deg is not None:
         metadata = dataclasses.replace(metadata, heading_deg=wrap_degrees(metadata.heading_deg + applied))
     return image, clipped, valid, metadata, applied
-
-
-#: A partial panorama's canvas is analysed at no more than this many times the stored
-#: image's pixels (or :data:`DEFAULT_ANALYSIS_WIDTH` × half of it, if that is more): the
-#: unknown area carries no information, and without a cap a 100 KB JPEG whose GPano claims a
-#: 16000×8000 canvas around a tiny crop would cost a full-size canvas (docs/robustness.md).
-CANVAS_FACTOR = 16
-
-
-def canvas_width(crop: Crop, image_shape: tuple[int, int], analysis_width: int | None) -> int | None:
-    """The canvas width :func:`envlight.metadata.place_in_canvas` may use for ``crop``:
-    ``analysis_width``, capped so the canvas has at most ``CANVAS_FACTOR ×`` the stored
-    image's pixels (``image_shape`` (H, W)) or ``DEFAULT_ANALYSIS_WIDTH² / 2``, whichever is more."""
-    budget = max(CANVAS_FACTOR * image_shape[0] * image_shape[1], DEFAULT_ANALYSIS_WIDTH * DEFAULT_ANALYSIS_WIDTH // 2)
-    cap = crop.full_width if crop.full_width * crop.full_height <= budget else max(2, int(math.sqrt(2 * budget)))
-    return cap if analysis_width is None else min(analysis_width, cap)
 
 
 def saturation_level(panorama: io.Panorama) -> float | None:

@@ -101,19 +101,21 @@ def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
     no mask); an HDR input is already HDR and gets no artefact."""
     from envlight.hdr import PseudoHDRParams, pseudo_hdr  # here: not on every detect
     from envlight.jobs.merge import ldr_codes
+    from envlight.jobs.sphere import place_result
 
     params = PseudoHDRParams()
 
     def execute(path: str, folder: Path) -> list[Path]:
-        codes = ldr_codes(path, limits)  # the codes as envlight hdr reads them
-        if codes is None:
+        got = ldr_codes(path, limits)  # the codes as envlight hdr reads them
+        if got is None:
             (folder / PSEUDO_HDR_NAME).unlink(missing_ok=True)  # a stale one would feed the cube map
             return []
+        codes, crop = got
         target = folder / PSEUDO_HDR_NAME
-        io.write_merge(target, pseudo_hdr(codes, params), [path], stage="pseudo-hdr (thesis 4.4)")
+        io.write_merge(target, place_result(pseudo_hdr(codes, params), crop), [path], stage="pseudo-hdr (thesis 4.4)", placed=crop is not None)
         return [target]
 
-    return Stage("pseudo_hdr", params_to_dict(params), execute)
+    return Stage("pseudo_hdr", params_to_dict(params) | _sphere_record(limits), execute)
 
 
 def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half", limits: InputLimits = InputLimits()) -> Stage:
@@ -126,8 +128,14 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
         return cube_to_files(panorama, params, str(folder / "cubemap.exr"), "exr", dtype)
 
     record = {"face_size": params.face_size, "filter": params.filter, "layout": params.layout,
-              "vcross_style": params.vcross_style, "dtype": dtype, "source": f"{PSEUDO_HDR_NAME} if present, else the input"}
+              "vcross_style": params.vcross_style, "dtype": dtype, "source": f"{PSEUDO_HDR_NAME} if present, else the input"} | _sphere_record(limits)
     return Stage("cubemap", record, execute)
+
+
+def _sphere_record(limits: InputLimits) -> dict[str, object]:
+    """What a stage's output also depends on: how a partial photo sphere is read (placed in
+    its GPano canvas, envlight.jobs.sphere) and the input limits that decide it."""
+    return {"partial_sphere": "placed in its GPano canvas"} | limits.read_options()
 
 
 @dataclass(frozen=True)
