@@ -150,6 +150,9 @@ class HDRResult:
         response ``R(Z)`` used; response_kind: "srgb" or "calibrate".
     replaced_nonfinite: values of the OpenCV merge that were NaN/inf and replaced.
     shifts: ``(dx, dy)`` pixels applied to each frame by ``align`` (zeros otherwise).
+    known: ``(H, W) bool`` or None — the pixels the input saw (a partial photo sphere placed
+        in its canvas, :func:`envlight.jobs.sphere.place_result`); the fractions count
+        those only. None: every pixel.
     """
     radiance: np.ndarray
     clipped: np.ndarray
@@ -165,14 +168,20 @@ class HDRResult:
     mode: str = "bracket"
     params: MergeParams | PseudoHDRParams | None = None
     schedule: tuple[Exposure, ...] = field(default=())
+    known: np.ndarray | None = None
 
     @property
     def clipped_fraction(self) -> float:
-        return float(np.count_nonzero(self.clipped)) / max(self.clipped.size, 1)
+        return self._fraction(self.clipped)
 
     @property
     def underexposed_fraction(self) -> float:
-        return float(np.count_nonzero(self.underexposed)) / max(self.underexposed.size, 1)
+        return self._fraction(self.underexposed)
+
+    def _fraction(self, mask: np.ndarray) -> float:
+        if self.known is None:
+            return float(np.count_nonzero(mask)) / max(mask.size, 1)
+        return float(np.count_nonzero(mask & self.known)) / max(int(np.count_nonzero(self.known)), 1)
 
     def summary(self) -> dict[str, Any]:
         """A JSON-ready record of the merge (no arrays)."""

@@ -478,10 +478,12 @@ def without_crop(metadata: PhotoMetadata, warning: str | None) -> PhotoMetadata:
 def crop_for_image(metadata: PhotoMetadata, width: int, height: int) -> PhotoMetadata:
     """``metadata`` without its GPano crop when the stored image (``width × height``) is not
     the crop: a crop's image may be a scaled copy of it, but not of another shape — a 2:1
-    panorama that still carries its partial source's XMP (an editor's export, or
-    ``envlight hdr`` of a partial sphere, already in its canvas) would otherwise be
-    stretched into the crop. Shapes agree when the aspect ratios differ by less than 2 %
-    (or a pixel); else the image is taken as it is, and a warning says why."""
+    panorama that still carries its partial source's XMP (an editor's export of a partial
+    sphere, already in its canvas) would otherwise be stretched into the crop. Shapes agree
+    when the aspect ratios differ by less than 2 % (or a pixel); else the image is taken as
+    it is, and a warning says why. (A crop that is itself nearly 2:1 cannot be told from
+    its canvas this way; envlight's own merges say they are placed:
+    :data:`envlight.io.merged.PLACED_ATTRIBUTE`.)"""
     crop = metadata.crop
     if crop is None or width < 1 or height < 1:
         return metadata

@@ -7,6 +7,7 @@ APP1 segment (``http://ns.adobe.com/xap/1.0/\\0`` + packet) inserted after SOI.
 from __future__ import annotations
 
 import io as stdio
+import json
 import struct
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
@@ -301,9 +302,11 @@ def test_read_sphere_places_a_partial_sphere_in_its_canvas(tmp_path: Path) -> No
     assert none is None and as_is.pixels.shape == (128, 256, 3) and as_is.pixels.min() > 0
 
 
-def test_a_crop_the_limits_drop_is_refused_with_the_reason(tmp_path: Path) -> None:
+def test_a_crop_the_limits_drop_is_refused_with_the_reason(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Under a --max-pixels smaller than its canvas the crop is ignored; the 256×80 image is
-    then not a panorama, and the error says why (not only "not 2:1")."""
+    then not a panorama, and every command says why (not only "not 2:1")."""
+    from clitools import run_cli
+
     from envlight.errors import ImageShapeError
     from envlight.jobs.sphere import read_sphere
     from envlight.limits import InputLimits
@@ -313,6 +316,12 @@ def test_a_crop_the_limits_drop_is_refused_with_the_reason(tmp_path: Path) -> No
         read_sphere(path, InputLimits(max_pixels=30000))
     stretched, crop = read_sphere(path, InputLimits(allow_aspect=True, max_pixels=30000))
     assert crop is None and stretched.pixels.shape == (80, 256, 3)
+    out = tmp_path / "out"
+    for command in (["detect", str(path), "-o", str(out)], ["cubemap", str(path), "-o", str(out / "c.exr")],
+                    ["hdr", str(path), "-o", str(out / "h.exr")], ["preview", str(path), "-o", str(out / "p.png")],
+                    ["run", str(path), "-o", str(out)]):
+        code, _, err = run_cli([*command, "--max-pixels", "30000"], capsys)
+        assert code == 1 and "over --max-pixels=30000; crop ignored, and the 256x80 image is not a 2:1" in err, (command, err)
 
 
 def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
@@ -336,7 +345,7 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     assert not top[12:20, 12:20].any() and front[12:20, 12:20].min() > 0.0
     faces, _, _ = equirect_to_layout(read_sphere(path)[0].pixels, CubemapParams(layout="faces", face_size=32))
     np.testing.assert_allclose(front, faces["pz"], atol=2e-3)  # half floats on disk
-    near, near_crop = _partial_sphere(tmp_path, left=28, top=14, width=200, height=100, name="near")
+    near, _ = _partial_sphere(tmp_path, left=28, top=14, width=200, height=100, name="near")
     for source in (path, near):
         code, _, err = run_cli(["hdr", str(source), "-o", str(tmp_path / f"{source.stem}.exr")], capsys)
         assert code == 0, err
@@ -345,6 +354,10 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     merged = io.read_panorama(tmp_path / "near.exr").pixels
     known = merged.max(axis=2) > 0
     assert known[14:114, 28:228].mean() > 0.99 and not known[:14].any() and not known[:, :28].any()
+    from envlight.hdr import pseudo_hdr
+
+    alone = pseudo_hdr(io.read_codes(near, allow_aspect=True)).radiance  # the crop's own expansion, placed
+    np.testing.assert_allclose(merged[14:114, 28:228], alone, rtol=1e-6, atol=1e-7)
     document = detect_file(tmp_path / "band.exr", None, DetectJob()).document
     assert document["metadata"]["crop"] is None and not document["metadata"]["warnings"]
     shown: list[np.ndarray] = []
@@ -355,6 +368,13 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     assert shown[0].shape == (128, 256, 3) and not shown[0][:24].any() and shown[0][24:104].min() > 0.0
     code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
     assert code == 0 and "ran detect, pseudo_hdr, cubemap" in err, err
+    manifest_path = tmp_path / "run" / "near" / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    for stage in ("pseudo_hdr", "cubemap"):  # as an older version recorded them
+        del manifest["stages"][stage]["params"]["partial_sphere"]
+    manifest_path.write_text(json.dumps(manifest))
+    code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
+    assert code == 0 and "ran pseudo_hdr, cubemap" in err, err
     code, _, err = run_cli(["cubemap", str(near), "-o", str(tmp_path / "near_cube.exr")], capsys)
     assert code == 0, err
     ran = io.read_panorama(tmp_path / "run" / "near" / "cubemap.exr", allow_aspect=True).pixels.max(axis=2) > 0

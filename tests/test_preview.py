@@ -201,3 +201,18 @@ def test_cli_detect_rig_full_and_adaptive(tmp_path, capsys):
     assert detect_job(base | {"thesis": True, "rig": "adaptive"}).rig == "adaptive"
     code, _, err = _run(["detect", str(pano), "-o", str(tmp_path / "x"), "--rig", "some"], capsys)
     assert code == 2
+
+
+def test_preview_renders_from_the_full_resolution_decode(tmp_path, capsys, monkeypatch):
+    """``--quality fast`` analyses at 512 columns, but the image-based half is rendered from
+    every pixel of the panorama (1024 columns here), as before partial spheres came in."""
+    import envlight.preview
+
+    path = tmp_path / "pano.png"
+    io.write_image(path, np.full((512, 1024, 3), 120, np.uint8))
+    shown: list[np.ndarray] = []
+    render = envlight.preview.render_preview
+    monkeypatch.setattr(envlight.preview, "render_preview", lambda doc, pixels, params: shown.append(pixels) or render(doc, pixels, params))
+    code, _, err = _run(["preview", str(path), "-o", str(tmp_path / "p.png"), "--quality", "fast", "--width", "32", "--height", "24"], capsys)
+    assert code == 0, err
+    assert shown[0].shape == (512, 1024, 3)

@@ -536,6 +536,15 @@ def test_the_blue_sky_cue_is_zero_without_a_sky_in_view() -> None:
     blobs = clipped_blobs(burnt, burnt_clipped)
     assert blobs and all(b.cues["blue_sky_share"] == 0.0 for b in blobs)
     assert not [e for e in recover_clipped(burnt, burnt_clipped).estimates if e.kind == "sun"]
+    # a partial sphere that saw nothing above 14°, its sun at 5°: nothing to judge; the sky
+    # test set to 0 asks for no sky, and the share it cannot judge reads 0 and passes
+    low, _ = sunny_scene(sun_elevation_deg=5.0)
+    low_photo, low_clipped = photo_of(low, MEAN)
+    seen = np.broadcast_to((90.0 - (np.arange(h) + 0.5) * 180.0 / h < 14.0)[:, None], low_clipped.shape)
+    assert math.isnan(blue_sky_share(low_photo, low_clipped, seen))
+    for sky, suns in ((0.0, 1), (RecoverParams().sun_min_blue_sky, 0)):
+        found = recover_clipped(low_photo, low_clipped, RecoverParams(sun_min_blue_sky=sky), valid=seen).estimates
+        assert len([e for e in found if e.kind == "sun"]) == suns
 
 
 @settings(max_examples=40, deadline=None)

@@ -1,7 +1,7 @@
 """One photo's detection: read it with its metadata, detect, decide the effects, write the set.
 
-The per-input pipeline of ``envlight detect`` (and of ``run``'s detect stage and
-``preview``): :func:`read_for_detect` → :func:`detect_panorama` (partial-sphere canvas,
+The per-input pipeline of ``envlight detect`` (and of ``run``'s detect stage; ``preview``
+runs :func:`detect_panorama` on its own full read): :func:`read_for_detect` → :func:`detect_panorama` (partial-sphere canvas,
 ``--yaw``, the clipped-light estimate, detection, the sun step, the adaptive effects, the
 compass) → :func:`envlight.jobs.artefacts.write_detect_artefacts`. :class:`DetectWork` is
 the unit a batch maps over inputs. Work that needs no detection result — detection's

@@ -49,14 +49,21 @@ def canvas_width(crop: PanoCrop, image_shape: tuple[int, int], analysis_width: i
 def sphere_metadata(path: str | Path, limits: InputLimits) -> PhotoMetadata:
     """The photo-sphere metadata of ``path``: parsed (:func:`envlight.metadata.parse_metadata`),
     its GPano crop dropped when the declared canvas is over ``limits.max_pixels``
-    (:func:`~envlight.metadata.bound_canvas`) or is not the stored image's shape
+    (:func:`~envlight.metadata.bound_canvas`; an image that is then not 2:1 is refused with
+    that reason, ImageShapeError, unless ``limits.allow_aspect``) or is not the stored image's shape
     (:func:`~envlight.metadata.crop_for_image`), each with a warning in ``warnings``, and
     when the file is a merge already placed in its canvas
     (:data:`envlight.io.merged.PLACED_ATTRIBUTE`)."""
     from envlight.metadata import bound_canvas, crop_for_image, parse_metadata, without_crop
 
     raw = io.read_photo_metadata(path)
-    metadata = bound_canvas(parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems), limits.max_pixels)
+    parsed = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
+    metadata = bound_canvas(parsed, limits.max_pixels)
+    if parsed.crop is not None and metadata.crop is None:  # dropped for the limits: the image alone must be a panorama
+        width, height = io.read_image_size(path)
+        if width != 2 * height and not limits.allow_aspect:
+            raise ImageShapeError(f"{path}: {metadata.warnings[-1]}, and the {width}x{height} image is not a 2:1 panorama "
+                                  "(use --allow-aspect to take it as one)")
     if metadata.crop is None:
         return metadata
     if Path(path).suffix.lower() == ".exr" and PLACED_ATTRIBUTE in io.read_exr_attributes(path):  # already in its canvas
@@ -77,16 +84,10 @@ def read_sphere(path: str | Path, limits: InputLimits = InputLimits(), metadata:
     """:func:`envlight.io.read_panorama` of ``path``; a partial photo sphere (its GPano crop,
     :func:`sphere_metadata`, or ``metadata``'s if given) is accepted whatever its aspect and
     placed in its canvas (:func:`place_sphere`). Returns the panorama and the crop it was
-    placed by (None: read as it is). A crop that was dropped leaves an image that is not
-    2:1 refused with the reason (ImageShapeError), unless ``limits.allow_aspect``."""
+    placed by (None: read as it is)."""
     metadata = sphere_metadata(path, limits) if metadata is None else metadata
     crop = metadata.crop
     if crop is None:
-        dropped = [w for w in metadata.warnings if "crop ignored" in w]
-        width, height = io.read_image_size(path)
-        if dropped and width != 2 * height and not limits.allow_aspect:
-            raise ImageShapeError(f"{path}: {dropped[-1]}, and the {width}x{height} image is not a 2:1 panorama "
-                                  "(use --allow-aspect to take it as one)")
         return io.read_panorama(path, **limits.read_options()), None
     panorama = io.read_panorama(path, **(limits.read_options() | {"allow_aspect": True}))
     canvas, _ = place_sphere(panorama.pixels, crop)
@@ -105,10 +106,11 @@ def sphere_codes(path: str | Path, limits: InputLimits) -> tuple[np.ndarray, Pan
 
 def place_result(result: HDRResult, crop: PanoCrop | None) -> HDRResult:
     """A merge of a partial sphere's stored image placed in its canvas (:func:`place_sphere`):
-    radiance 0, nothing clipped or underexposed where the phone did not see."""
+    radiance 0, nothing clipped or underexposed where the phone did not see, its ``known``
+    mask the part it did (so its clipped share is the photo's)."""
     if crop is None:
         return result
     planes = np.concatenate([result.radiance, result.clipped[:, :, None], result.underexposed[:, :, None]], axis=2, dtype=np.float32)
-    canvas, _ = place_sphere(planes, crop)
+    canvas, known = place_sphere(planes, crop)
     return dataclasses.replace(result, radiance=np.ascontiguousarray(canvas[:, :, :3]), clipped=canvas[:, :, 3] >= 0.5,
-                               underexposed=canvas[:, :, 4] >= 0.5)
+                               underexposed=canvas[:, :, 4] >= 0.5, known=known)
