@@ -31,7 +31,7 @@ import numpy as np
 from envlight.ambient import mean_luminance, sh_project
 from envlight.cct import METHODS as CCT_METHODS
 from envlight.cct import CCTResult, correlated_colour_temperature
-from envlight.clipping import at_clip_level, expand_clipped_lights, recover_for_detect
+from envlight.clipping import annotate_lights, at_clip_level, expand_clipped_lights, recover_for_detect
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     FRAME,
@@ -44,7 +44,7 @@ from envlight.frame import (
     row_solid_angles,
 )
 from envlight.metadata import fill_unknown
-from envlight.recover import RecoverParams, RecoverResult, annotate_lights
+from envlight.recover import RecoverParams, RecoverResult
 
 # cv2 is imported inside the functions that use it: envlight.rig imports this module for
 # export, which never needs OpenCV, and cv2 must not be imported before envlight.io has set

@@ -17,8 +17,7 @@ Pure functions on the analysis image ``(H, W, 3) float32`` (linear light, clip l
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,9 +35,6 @@ from envlight.frame import (
     small_circle_centre,
 )
 from envlight.solar import GROUND_ALBEDO, sky_horizontal_irradiance, sun_gains_from_sky
-
-if TYPE_CHECKING:
-    from envlight.detect import Light
 
 #: Cue names, in the order of the model's coefficients (after the intercept).
 FEATURES = ("log_solid_angle", "log_ring1", "log_falloff", "sin_elevation", "log_scene_mean", "log_clipped_share", "log_energy_share",
@@ -651,50 +647,3 @@ def _core_disc(direction: tuple[float, float, float], radius_deg: float, height:
         return rows[r], cols[c]
     u, v = direction_to_pixel(np.asarray(direction), width, height)
     return np.array([min(int(v), height - 1)]), np.array([min(int(u), width - 1)])
-
-
-def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
-    """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
-    estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
-    in luminance (low: ``Σ Y Ω`` of the photo's own pixels, the clipped measure — for a sun's
-    light, its whole blob's, at most the estimate; high: low plus the added energy scaled to
-    the estimate's upper bound; for an estimate that kept the clipped measure, gain 1, the
-    light's energy times its range's factor), the dominant estimate's ``cues`` (its gain among them, and
-    a sun's ``prior_gain``, ``clear_sky_gain`` and ``ground_gain`` when they were combined) and
-    ``kind`` "sun" for a recognised sun's light; a light with clipped pixels that no estimate
-    reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
-    ``luma``: ``(H, W)`` luminance of the image before and after the estimate."""
-
-    h, w = labels.shape
-    omega_rows = row_solid_angles(h, w)
-    count = int(labels.max()) if lights and labels.size else 0
-    lit = nonzero_flat(labels)  # sums over the lights' and the estimates' own pixels only
-    low = np.bincount(labels.ravel()[lit], weights=measured_luma.ravel()[lit] * omega_rows[lit // w], minlength=count + 1)
-    changed = nonzero_flat(recovered.owner)
-    added = (luma.ravel()[changed].astype(np.float64) - measured_luma.ravel()[changed]) * omega_rows[changed // w]
-    owners = len(recovered.estimates) + 1
-    pairs = labels.ravel()[changed] * owners + recovered.owner.ravel()[changed]
-    share = np.bincount(pairs, weights=added, minlength=(count + 1) * owners).reshape(count + 1, owners)
-    cover = np.bincount(pairs, weights=omega_rows[changed // w], minlength=(count + 1) * owners).reshape(count + 1, owners)
-    out = []
-    for light in lights:
-        by_owner = share[light.label, 1:]
-        if by_owner.size and not float(np.max(by_owner)) > 0.0 and float(np.max(cover[light.label, 1:])) > 0.0:
-            by_owner = cover[light.label, 1:]  # an estimate that kept the clipped measure (gain 1)
-        if not by_owner.size or not float(np.max(by_owner)) > 0.0:
-            # clipped, but no cue said anything (too small, no surroundings): a lower bound only
-            out.append(replace(light, irradiance_range=(light.irradiance_luminance, None)) if light.clipped_fraction > 0.0 else light)
-            continue
-        estimate = recovered.estimates[int(np.argmax(by_owner))]
-        value = light.irradiance_luminance
-        measured = float(low[light.label])
-        if estimate.kind == "sun":  # the sun's light stands for its whole blob: the blob's clipped measure
-            measured = min(max(measured, estimate.irradiance_range[0]), value)
-        low_e, high_e = estimate.irradiance_range
-        if estimate.gain > 1.0:
-            high = measured + (value - measured) * max((high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300), 1.0)
-        else:  # kept at its clipped measure: the estimate's own factor of uncertainty
-            high = value * high_e / max(low_e, 1e-300)
-        out.append(replace(light, irradiance_source="estimated", kind="sun" if estimate.kind == "sun" else light.kind,
-                           irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | estimate.sky_gains))
-    return out
