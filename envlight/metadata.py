@@ -480,15 +480,18 @@ def crop_for_image(metadata: PhotoMetadata, width: int, height: int) -> PhotoMet
     the crop: a crop's image may be a scaled copy of it, but not of another shape — a 2:1
     panorama that still carries its partial source's XMP (an editor's export of a partial
     sphere, already in its canvas) would otherwise be stretched into the crop. Shapes agree
-    when the aspect ratios differ by less than 2 % (or a pixel); else the image is taken as
-    it is, and a warning says why. (A crop that is itself nearly 2:1 cannot be told from
+    when the scales ``width / crop.width`` and ``height / crop.height``, each give or take a
+    pixel of rounding, agree within 2 %; else the image is taken as it is, and a warning
+    says why. (A crop that is itself nearly 2:1 cannot be told from
     its canvas this way; envlight's own merges say they are placed:
     :data:`envlight.io.merged.PLACED_ATTRIBUTE`.)"""
     crop = metadata.crop
     if crop is None or width < 1 or height < 1:
         return metadata
-    tolerance = max(0.02, 1.0 / min(width, height))
-    if abs((width / height) / (crop.width / crop.height) - 1.0) <= tolerance:
+    # the scales the two sides imply, each known to a pixel of rounding, agree within 2 %
+    x_low, x_high = (width - 1) / crop.width, (width + 1) / crop.width
+    y_low, y_high = (height - 1) / crop.height, (height + 1) / crop.height
+    if max(x_low, y_low) <= 1.02 * min(x_high, y_high):
         return metadata
     return without_crop(metadata, f"GPano crop {crop.width}x{crop.height} is not the shape of the stored {width}x{height} image; crop ignored")
 

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from envlight import io
 from envlight.errors import ParameterError
@@ -253,14 +255,28 @@ def test_crop_for_image_keeps_scaled_copies_and_drops_other_shapes() -> None:
     metadata = PhotoMetadata(crop=crop, sources={"crop": "xmp"})
     assert crop_for_image(metadata, 1024, 384) is metadata
     assert crop_for_image(metadata, 512, 192) is metadata  # a half-size copy of the crop
-    assert crop_for_image(metadata, 522, 192) is metadata  # within 2 % (2.72 vs 2.67)
-    assert crop_for_image(metadata, 525, 192).crop is None  # 2.5 % off
+    assert crop_for_image(metadata, 525, 192) is metadata  # scales 0.513 ± 0.001 and 0.5 ± 0.003: within 2 %
+    assert crop_for_image(metadata, 530, 192).crop is None  # 0.518 against at most 0.503 × 1.02
     stale = crop_for_image(metadata, 1024, 512)  # already in its canvas, the partial source's XMP kept
     assert stale.crop is None and "crop" not in stale.sources and "not the shape" in stale.warnings[-1]
     assert crop_for_image(metadata, 0, 0) is metadata  # nothing to judge
     tiny = PhotoMetadata(crop=PanoCrop(full_width=64, full_height=32, left=0, top=8, width=40, height=15))
-    assert crop_for_image(tiny, 41, 15) is tiny  # 2.5 % off, but within a pixel of 15 rows
-    assert crop_for_image(tiny, 44, 15).crop is None
+    assert crop_for_image(tiny, 44, 15) is tiny  # 10 % off, but 15 rows give the scale only to ± 0.067
+    assert crop_for_image(tiny, 45, 15).crop is None  # 1.1–1.15 against 0.93–1.07 (× 1.02): beyond
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(2, 4000), st.integers(2, 2000), st.floats(0.05, 4.0))
+@example(2, 2000, 0.05)  # a 1-pixel-wide copy: its width says nothing of its scale
+def test_crop_for_image_keeps_every_scaled_copy(width: int, height: int, scale: float) -> None:
+    """A crop's stored image may be any scaled copy of it, rounded to whole pixels: the shape
+    test keeps the crop for each (the one-pixel rule covers the rounding of small images)."""
+    from envlight.metadata import PhotoMetadata, crop_for_image
+
+    crop = PanoCrop(full_width=2 * max(width, 2 * height), full_height=max(width, 2 * height), left=0, top=0, width=width, height=height)
+    metadata = PhotoMetadata(crop=crop)
+    stored_w, stored_h = max(1, round(width * scale)), max(1, round(height * scale))
+    assert crop_for_image(metadata, stored_w, stored_h).crop == crop
 
 
 def _partial_sphere(tmp_path: Path, *, left: int = 0, top: int = 24, width: int = 256, height: int = 80, name: str = "band") -> tuple[Path, PanoCrop]:
