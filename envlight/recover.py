@@ -481,7 +481,7 @@ def share_to_log_gain(logit_share: float | np.ndarray, log_measured_share: float
 
 
 def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams(), *,
-                    valid: np.ndarray | None = None, place_and_time: bool = False) -> RecoverResult:
+                    valid: np.ndarray | None = None, place_and_time: bool = False, sun_up: bool = True) -> RecoverResult:
     """Estimate the radiance an LDR photo clipped off: each clipped blob
     (:func:`clipped_blobs`, found on the image area-downsampled to at most ``work_width``
     columns, the resolution the prior was fitted at) gets the gain
@@ -499,7 +499,9 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
     ``place_and_time``: the photo's place and time are known, so the sun step
     (:func:`envlight.sun.apply_sun`) brings the sky in at the sun's true position: a
-    recognised sun keeps the prior's gain here (one sky per sun).
+    recognised sun keeps the prior's gain here (one sky per sun). ``sun_up``: False when the
+    place and time put the sun below the horizon: no blob is then the sun (a twilight glow, a
+    lamp or the moon), each keeps the prior's gain.
     """
     h, w = clipped.shape
     owner = np.zeros((h, w), dtype=np.int32)
@@ -527,7 +529,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     sun_index = None
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
     b = blobs[top]
-    if (gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
+    if (sun_up and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
             and float(np.nan_to_num(blue_sky_share(small_image, small_clipped, small_valid, min_level=params.sun_min_sky_level))) >= params.sun_min_blue_sky):
         sun_index = top

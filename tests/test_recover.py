@@ -698,3 +698,25 @@ def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
     key = next(light for light in detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]["lights"] if light.get("kind") == "sun")
     assert key["cues"]["prior_gain"] == pytest.approx(prior_gain, rel=1e-3) and key["cues"]["clear_sky_gain"] == pytest.approx(clear, rel=1e-3)
     assert key["cues"].get("ground_gain") == (pytest.approx(sun.sky_gains["ground_gain"], rel=1e-3) if "ground_gain" in sun.sky_gains else None)
+
+
+def test_a_sun_below_the_horizon_by_place_and_time_is_no_sun_in_the_photo() -> None:
+    """The sunny scene's photo with place and time: at noon (the sun up) its sun is still a
+    sun; at midnight (the sun 61° below the horizon in Utrecht at midsummer) no blob is —
+    the bright disc is a lamp or the moon — yet it keeps its estimated energy."""
+    from datetime import datetime, timezone
+
+    from envlight.metadata import PhotoMetadata
+
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    assert [e for e in recover_clipped(photo, clipped, place_and_time=True).estimates if e.kind == "sun"]
+    night = recover_clipped(photo, clipped, place_and_time=True, sun_up=False).estimates
+    assert not [e for e in night if e.kind == "sun"] and max(e.gain for e in night) > 1.0
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
+    job = DetectJob(images=False, read_metadata=False)
+    for hour, kind in ((11, "sun"), (23, None)):
+        metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=datetime(2023, 6, 21, hour, 0, tzinfo=timezone.utc))
+        lights = detect_panorama(panorama, job, metadata)[2]["lights"]
+        assert any(light.get("kind") == "sun" for light in lights) == (kind == "sun")
+        assert any(light.get("irradiance_source") in ("estimated", "sky-model") for light in lights)

@@ -30,6 +30,7 @@ if TYPE_CHECKING:  # types only: effects and sun (and what only they use) load i
     from envlight.detect import DetectResult
     from envlight.metadata import PhotoMetadata
     from envlight.scoring import Scorer
+    from envlight.sun import SunParams
 
 
 def meanwhile(function: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
@@ -156,7 +157,8 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
         as_loaded = False
     clip_level = panorama.clip_level
     recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover, valid=valid,
-                                   place_and_time=metadata.has_place_and_time)  # then the sun step brings the sky: one per sun
+                                   place_and_time=metadata.has_place_and_time,  # then the sun step brings the sky: one per sun
+                                   sun_up=_sun_up(metadata, job.sun or SunParams()))
     estimated = recovered is not None and bool(recovered.estimates)
     scoring = None
     if score is not None:  # the truth: the radiance detection measures (estimated, unknown area zeroed)
@@ -175,6 +177,17 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     if result.radiance is not None:  # the adaptive step decides on the estimated radiance
         image = result.radiance
     return Detection(image, dataclasses.replace(result, lights=sun.lights), document, as_loaded and not estimated, scoring)
+
+
+def _sun_up(metadata: PhotoMetadata, params: SunParams) -> bool:
+    """Whether the photo's place and time put the sun above the horizon
+    (:func:`envlight.solar.solar_position`, as the sun step computes it); True without them."""
+    if not metadata.has_place_and_time:
+        return True
+    from envlight.solar import solar_position
+
+    return solar_position(metadata.time_utc, metadata.latitude, metadata.longitude, altitude_m=metadata.altitude_m or 0.0,
+                          method=params.method).above_horizon
 
 
 def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, io.Panorama, bool]:
