@@ -133,7 +133,7 @@ def clipped_blobs(image: np.ndarray, clipped: np.ndarray, *, max_blobs: int = 32
     by_blob = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(ids[by_blob], np.arange(count + 1))
     scene = {"total": total, "log_scene_mean": math.log(max(total / known_sr, LOG_FLOOR)), "log_clipped_share": math.log(max(clipped_share, 1e-8)),
-             "log_ground_over_sky": ground_over_sky(luma, clipped, valid), "blue_sky_share": float(np.nan_to_num(blue_sky_share(image, clipped, valid)))}  # 0: no sky in view
+             "log_ground_over_sky": ground_over_sky(luma, clipped, valid), "blue_sky_share": _sky_share(image, clipped, valid)}
     blobs = []
     ring_clipped = clipped if valid is None else np.where(valid, clipped, 1.0)  # unknown pixels are no ring
     for index in order:
@@ -178,7 +178,8 @@ SKY_MIN_ELEVATION_DEG = 15.0
 BLUE_OVER_RED = 1.15
 
 
-def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None, *, min_level: float = 0.0) -> float:
+def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None, *, min_level: float = 0.0,
+                   mean: float | None = None) -> float:
     """The share of the photo's upper sky that is blue: over the known, unclipped pixels above
     :data:`SKY_MIN_ELEVATION_DEG`, the solid-angle share whose blue exceeds red by
     :data:`BLUE_OVER_RED` (and whose luminance is at least ``min_level`` × the photo's
@@ -190,8 +191,9 @@ def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     (:class:`RecoverParams`, ``sun_min_blue_sky``, ``sun_min_sky_level``). Domain: ``image``
     ``(H, W, 3)`` linear ≥ 0 (non-finite pixels count as not blue), ``clipped`` ``(H, W)`` in
     [0, 1] (pixels ≥ :data:`BLOB_CLIPPED` are not judged), ``valid`` optional ``(H, W)``
-    bool, ``min_level`` ≥ 0; range [0, 1], or NaN when no pixel there is known and unclipped
-    (nothing to judge). Invariant under exposure (a common scale) and heading."""
+    bool, ``min_level`` ≥ 0, ``mean`` that solid-angle mean if the caller has it; range [0, 1],
+    or NaN when no pixel there is known and unclipped (nothing to judge). Invariant under
+    exposure (a common scale) and heading."""
     h, w = clipped.shape
     omega_rows = row_solid_angles(h, w)
     known = np.ones((h, w), bool) if valid is None else np.asarray(valid, dtype=bool)
@@ -204,10 +206,18 @@ def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     with np.errstate(invalid="ignore"):
         blue = sky[..., 2] > BLUE_OVER_RED * sky[..., 0]
         if min_level > 0.0:
-            luma = np.nan_to_num(image.astype(np.float64) @ LUMA_REC709, nan=0.0, posinf=0.0)
-            mean = float(np.sum(np.where(known, luma, 0.0) * omega_rows[:, None])) / float(np.sum(known * omega_rows[:, None]))
-            blue &= luma[above] >= min_level * mean
+            if mean is None:
+                luma = np.nan_to_num(image.astype(np.float64) @ LUMA_REC709, nan=0.0, posinf=0.0)
+                mean = float(np.sum(np.where(known, luma, 0.0) * omega_rows[:, None])) / float(np.sum(known * omega_rows[:, None]))
+            blue &= np.nan_to_num(sky.astype(np.float64) @ LUMA_REC709, nan=0.0, posinf=0.0) >= min_level * mean
     return float(np.sum(weights * blue)) / total
+
+
+def _sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None, min_level: float = 0.0,
+               mean: float | None = None) -> float:
+    """:func:`blue_sky_share`, 0 where there is nothing to judge (no known, unclipped pixel
+    above :data:`SKY_MIN_ELEVATION_DEG`: no sky in view) — the cue, and the sun test's."""
+    return float(np.nan_to_num(blue_sky_share(image, clipped, valid, min_level=min_level, mean=mean)))
 
 
 def _blob(image: np.ndarray, luma: np.ndarray, clipped: np.ndarray, labels: np.ndarray, label: int, rows: np.ndarray, cols: np.ndarray,
@@ -370,8 +380,8 @@ class RecoverParams:
         source.
     sun_sky_weight: a recognised sun's log gain is ``(1 − w) log g + w log g_sky``, ``w``
         this, ``g_sky`` its gain from the sky (:func:`sun_sky_gains`: the ground's, else the
-        clear sky's; the two estimates of one sun combined in log space, as
-        :func:`envlight.sun.cross_check` does with place and time); 0: the prior alone.
+        clear sky's; two estimates of one sun combined in log space — with place and time
+        :func:`envlight.sun.cross_check` weighs them equally); 0: the prior alone.
     sun_linke_turbidity: the Linke turbidity of that clear sky (2 very clear, 3 typical).
     sun_ground_albedo: the ground's albedo in the direct beam read from the ground
         (:func:`envlight.solar.ground_direct_ratio`; fitted,
@@ -531,20 +541,20 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     b = blobs[top]
     if (sun_up and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
-            and float(np.nan_to_num(blue_sky_share(small_image, small_clipped, small_valid, min_level=params.sun_min_sky_level))) >= params.sun_min_blue_sky):
+            and _sky_share(small_image, small_clipped, small_valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"]))
+            >= params.sun_min_blue_sky):
         sun_index = top
     sun_gains: dict[str, float] = {}
-    sky_gain = None
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
         if not place_and_time:
-            gains[top], sun_gains, sky_gain = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
+            gains[top], sun_gains = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
         f = clipped[rows, cols][:, None]
         kind = "sun" if i == sun_index else "clipped"
-        share = _disc_share(blob, gain, sky_gain, params) if kind == "sun" else 0.0
+        share = _disc_share(blob, gain, _sky_gain(sun_gains), params) if kind == "sun" else 0.0
         out[rows, cols] *= (1.0 + (gain - 1.0) * (1.0 - share) * f).astype(np.float32)
         owner[rows, cols] = i + 1
         if kind == "sun":
@@ -581,20 +591,25 @@ def sky_over_clip(image: np.ndarray, blob: Blob, measured: float, valid: np.ndar
 
 
 def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, params: RecoverParams,
-              valid: np.ndarray | None) -> tuple[float, dict[str, float], float | None]:
+              valid: np.ndarray | None) -> tuple[float, dict[str, float]]:
     """A recognised sun's gain — the prior's ``gain`` and its sky's ``g_sky``
-    (:func:`sun_sky_gains`: the ground's where it reads, else the clear sky's) combined in log
-    space with weight ``sun_sky_weight``, within ``[1, max_gain]`` — the gains used, the
-    prior's among them, and ``g_sky``, which sets the disc's share (none, None and the prior's
-    gain kept when the weight is 0 or the sky has nothing to scale)."""
+    (:func:`_sky_gain` of :func:`sun_sky_gains`) combined in log space with weight
+    ``sun_sky_weight``, within ``[1, max_gain]`` — and the gains used, the prior's among them
+    (none, and the prior's gain kept, when the weight is 0 or the sky has nothing to scale)."""
     if params.sun_sky_weight <= 0.0:
-        return gain, {}, None
+        return gain, {}
     gains = sun_sky_gains(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, ground_albedo=params.sun_ground_albedo, valid=valid)
-    if not gains:
-        return gain, {}, None
-    sky = gains.get("ground_gain", gains["clear_sky_gain"])
+    sky = _sky_gain(gains)
+    if sky is None:
+        return gain, {}
     log_gain = (1.0 - params.sun_sky_weight) * math.log(gain) + params.sun_sky_weight * math.log(sky)
-    return min(max(math.exp(log_gain), 1.0), params.max_gain), {"prior_gain": gain} | gains, sky
+    return min(max(math.exp(log_gain), 1.0), params.max_gain), {"prior_gain": gain} | gains
+
+
+def _sky_gain(gains: dict[str, float]) -> float | None:
+    """A sun's gain from its sky, ``g_sky``: the ground's where it reads, else the clear sky's
+    (None: neither, :func:`sun_sky_gains` had nothing to scale)."""
+    return gains.get("ground_gain", gains.get("clear_sky_gain"))
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -40,9 +40,9 @@ from envlight.solar import (
     METHODS,
     SolarPosition,
     clear_sky_direct,
+    ground_direct_ratio,
     sky_horizontal_irradiance,
     solar_position,
-    sun_direct_ratios,
 )
 
 # --------------------------------------------------------------------------- orientation
@@ -74,16 +74,16 @@ def sky_model_irradiance(lower: float, zenith_deg: float, sky_y: float, *, altit
                          linke_turbidity: float = 3.0, estimate: str = "geometric-mean",
                          ground_ratio: float | None = None) -> tuple[float | None, float | None, float, float]:
     """A clipped sun's irradiance from its two bounds (step 3 of :func:`apply_sun`): the
-    clipped measurement ``lower`` and the clear-sky value ``E_clear = (DNI/DHI)(z) · E_sky,h``
-    (:func:`envlight.solar.clear_sky_direct`: Ineichen & Perez 2002 times the sky's measured
-    diffuse horizontal luminance irradiance ``sky_y``) — or, given ``ground_ratio`` (the
-    DNI/DHI the ground reads, :func:`envlight.solar.ground_direct_ratio`), the lesser of that
-    and ``ground_ratio · E_sky,h`` (haze lowers the beam), at least ``lower`` (the clipped sun
-    holds at least what was measured). ``estimate`` "geometric-mean":
-    ``sqrt(lower · E_clear)``; "clear-sky": ``E_clear``. Domain: ``lower``, ``sky_y`` ≥ 0 in
-    the panorama's units, zenith in degrees, ``ground_ratio`` ≥ 0. Returns ``(estimate,
-    E_clear, DNI, DHI)``; the first two None when DHI or ``sky_y`` is 0 (no clear-sky ratio
-    to scale)."""
+    clipped measurement ``lower`` and the upper bound ``E_up`` — the clear-sky value
+    ``E_clear = (DNI/DHI)(z) · E_sky,h`` (:func:`envlight.solar.clear_sky_direct`: Ineichen &
+    Perez 2002 times the sky's measured diffuse horizontal luminance irradiance ``sky_y``),
+    or, given ``ground_ratio`` (the DNI/DHI the ground reads,
+    :func:`envlight.solar.ground_direct_ratio`), the lesser of that and ``ground_ratio ·
+    E_sky,h`` (haze lowers the beam), at least ``lower`` (the clipped sun holds at least what
+    was measured). ``estimate`` "geometric-mean": ``sqrt(lower · E_up)``; "clear-sky":
+    ``E_up``. Domain: ``lower``, ``sky_y`` ≥ 0 in the panorama's units, zenith in degrees,
+    ``ground_ratio`` ≥ 0. Returns ``(estimate, E_up, DNI, DHI)``; the first two None when
+    DHI or ``sky_y`` is 0 (no clear-sky ratio to scale)."""
     upper, dni, dhi = clear_sky_direct(zenith_deg, sky_y, altitude_m=altitude_m, linke_turbidity=linke_turbidity)
     if upper is None:
         return None, None, dni, dhi
@@ -239,9 +239,10 @@ def apply_sun(
        removes energy). Upper: the clear-sky value ``E_clear = (DNI/DHI)_clear(z) · E_sky,h``
        — the Ineichen–Perez direct/diffuse ratio at the sun's zenith (haze and cloud only
        lower it) times the sky's measured diffuse horizontal irradiance
-       (:func:`sky_horizontal_irradiance`, luminance). The estimate is their geometric mean
-       ``sqrt(E_clip · E_clear)`` (``estimate="geometric-mean"``: the value whose worst-case
-       factor error over the interval is smallest, ``sqrt(E_clear/E_clip)``) or ``E_clear``
+       (:func:`sky_horizontal_irradiance`, luminance) — at most what the ground reads
+       (``ground_albedo``; the record's ``upper_irradiance``). The estimate is their geometric mean
+       ``sqrt(E_clip · E_up)`` (``estimate="geometric-mean"``: the value whose worst-case
+       factor error over the interval is smallest, ``sqrt(E_up/E_clip)``) or ``E_up``
        (``"clear-sky"``), in the sun region's chromaticity, used only if above ``E_clip``
        (``irradiance_source: "sky-model"``; :func:`sky_model_irradiance`, :func:`_sun_energy`).
        A sun the clipped-light estimate already gave energy to (``irradiance_source:
@@ -296,11 +297,17 @@ def apply_sun(
     return outcome(index, "found", position)
 
 
+def photo_solar_position(metadata: Any, params: SunParams) -> SolarPosition:
+    """The sun's position at a photo's place and time (:func:`solar_position` with
+    ``params.method``); ``metadata`` must have them (``has_place_and_time``)."""
+    return solar_position(metadata.time_utc, metadata.latitude, metadata.longitude, altitude_m=metadata.altitude_m or 0.0,
+                          method=params.method)
+
+
 def _predict(metadata: Any, heading: float | None, params: SunParams) -> tuple[SolarPosition, np.ndarray | None, dict[str, Any]]:
-    """Phase 1: the solar position (:func:`solar_position`), the sun's direction in the
+    """Phase 1: the solar position (:func:`photo_solar_position`), the sun's direction in the
     panorama (:func:`panorama_direction`; None without a heading), and their record."""
-    position = solar_position(metadata.time_utc, metadata.latitude, metadata.longitude,
-                              altitude_m=metadata.altitude_m or 0.0, method=params.method)
+    position = photo_solar_position(metadata, params)
     block: dict[str, Any] = {
         "compass_azimuth_deg": round_sig(position.azimuth_deg), "elevation_deg": round_sig(position.elevation_deg),
         "time_utc": metadata.time_utc.isoformat(),
@@ -378,20 +385,22 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
     sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
     prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
     lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
-    _, ground = sun_direct_ratios(math.cos(math.radians(position.zenith_deg)), (sun.cues or {}).get("log_ground_over_sky", 0.0),  # recover's cue
-                                  albedo=params.ground_albedo, altitude_m=altitude_m, linke_turbidity=params.linke_turbidity)
+    cue = (sun.cues or {}).get("log_ground_over_sky", 0.0)  # recover's; 0: no ground and sky to compare
+    ground = (ground_direct_ratio(math.exp(cue), math.cos(math.radians(position.zenith_deg)), params.ground_albedo)
+              if params.ground_albedo > 0.0 and cue != 0.0 else None)  # sky_model_irradiance bounds it by the clear sky
     energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)), altitude_m=altitude_m,
                                                    linke_turbidity=params.linke_turbidity, estimate=params.estimate, ground_ratio=ground)
     colour = np.asarray(sun.color_rgb, dtype=np.float64)
     colour_y = float(np.dot(colour, LUMA_REC709))
     model: dict[str, Any] = {"model": "ineichen-perez-2002", "dni_w_m2": round_sig(dni, 5), "dhi_w_m2": round_sig(dhi, 5),
                              "sky_horizontal_irradiance": [round_sig(float(c)) for c in sky]}
-    if ground is not None:
-        model["ground_dni_over_dhi"] = round_sig(ground, 5)
+    if ground is not None:  # at most the clear sky's: what could bound the beam
+        model["ground_dni_over_dhi"] = round_sig(min(ground, dni / dhi) if dhi > 0.0 else ground, 5)
     found: dict[str, Any] = {"sky_model": model}
     if energy is None or upper is None or not colour_y > 0.0:
         return {}, found
-    model.update(dni_over_dhi=round_sig(dni / dhi, 5), clear_sky_irradiance=round_sig(upper), clipped_irradiance=round_sig(lower))
+    model.update(dni_over_dhi=round_sig(dni / dhi, 5), clear_sky_irradiance=round_sig(dni / dhi * float(np.dot(sky, LUMA_REC709))),
+                 upper_irradiance=round_sig(upper), clipped_irradiance=round_sig(lower))
     if prior is not None:  # two estimates of one sun: cross-checked, combined in log space
         found["cross_check"] = cross_check(prior, sun.irradiance_range, energy)
         energy = math.sqrt(prior * energy)

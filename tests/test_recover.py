@@ -563,6 +563,10 @@ def test_blue_sky_share_ignores_exposure_and_heading(seed: int, stops: int, roll
         assert blue_sky_share(image * np.float32(scale), clipped, min_level=level) == pytest.approx(share, abs=1e-12)
         assert blue_sky_share(np.roll(image, roll, axis=1), np.roll(clipped, roll, axis=1), min_level=level) == pytest.approx(share, rel=rtol(np.float64))
     assert blue_sky_share(image, clipped, min_level=1.0) <= blue_sky_share(image, clipped, min_level=0.2) <= blue_sky_share(image, clipped)
+    # the mean the caller already has (the blobs' log_scene_mean) gives the same share
+    omega = row_solid_angles(32, 64)[:, None] * np.ones((1, 64))
+    mean = float(np.sum((image.astype(np.float64) @ LUMA_REC709) * omega) / np.sum(omega))
+    assert blue_sky_share(image, clipped, min_level=0.2, mean=mean) == blue_sky_share(image, clipped, min_level=0.2)
 
 
 def test_sun_sky_gains_scale_the_sky_by_the_clear_sky_and_the_ground() -> None:

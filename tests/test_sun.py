@@ -545,3 +545,32 @@ def test_tagged_bracket_of_the_city_gets_its_sun_energy(tmp_path: Path, corpus: 
     (sun,) = suns(tagged)
     assert sun["irradiance_source"] == "sky-model" and sun["clipped_fraction"] > 0.0
     assert with_metadata < 0.6 * without, (with_metadata, without)
+
+
+def test_a_hazy_ground_bounds_the_sun_step_below_the_clear_sky() -> None:
+    """The sunny scene with its ground at a fifth (the beam hazed away) and place and time:
+    the sun step's upper bound is the ground's reading, ``ground_dni_over_dhi · E_sky,h``,
+    far below the clear sky's, and the sky model's value is ``sqrt(E_clip · bound)`` — the
+    clear sky alone would give ``sqrt(E_clip · E_clear)``."""
+    from synthetic import sunny_scene
+    from test_recover import MEAN, photo_of
+
+    from envlight import io
+    from envlight.jobs import detect_panorama
+    from envlight.metadata import PhotoMetadata
+
+    scene, _ = sunny_scene()
+    scene = scene.copy()
+    scene[scene.shape[0] // 2:] *= np.float32(0.2)
+    photo, _ = photo_of(scene, MEAN)
+    metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=datetime(2023, 6, 21, 8, 0, tzinfo=timezone.utc),
+                             sources={"latitude": "override", "longitude": "override", "time_utc": "override"})
+    block = detect_panorama(io.Panorama.from_array(photo, kind="ldr", path="<hazy>"), DetectJob(images=False, read_metadata=False), metadata)[2]["sun"]
+    assert block["status"] == "found"
+    model = block["sky_model"]
+    sky_y = float(np.dot(model["sky_horizontal_irradiance"], LUMA_REC709))
+    assert model["ground_dni_over_dhi"] < 0.5 * model["dni_over_dhi"]
+    assert model["upper_irradiance"] == pytest.approx(max(model["ground_dni_over_dhi"] * sky_y, model["clipped_irradiance"]), rel=1e-3)
+    assert model["upper_irradiance"] < 0.5 * model["clear_sky_irradiance"]
+    check = block["cross_check"]
+    assert check["sky_model_irradiance"] == pytest.approx(math.sqrt(model["clipped_irradiance"] * model["upper_irradiance"]), rel=1e-3)

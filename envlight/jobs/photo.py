@@ -181,13 +181,10 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
 
 def _sun_up(metadata: PhotoMetadata, params: SunParams) -> bool:
     """Whether the photo's place and time put the sun above the horizon
-    (:func:`envlight.solar.solar_position`, as the sun step computes it); True without them."""
-    if not metadata.has_place_and_time:
-        return True
-    from envlight.solar import solar_position
+    (:func:`envlight.sun.photo_solar_position`, as the sun step computes it); True without them."""
+    from envlight.sun import photo_solar_position
 
-    return solar_position(metadata.time_utc, metadata.latitude, metadata.longitude, altitude_m=metadata.altitude_m or 0.0,
-                          method=params.method).above_horizon
+    return not metadata.has_place_and_time or photo_solar_position(metadata, params).above_horizon
 
 
 def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, io.Panorama, bool]:
