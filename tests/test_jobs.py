@@ -184,7 +184,7 @@ def test_the_command_lines_choices_are_the_librarys() -> None:
     assert cli_cubemap.EXR_COMPRESSION == cube.EXR_COMPRESSION
 
 
-def test_ldr_codes_reads_a_16_bit_image_once_to_the_codes_its_decode_gives(tmp_path):
+def test_ldr_codes_reads_a_16_bit_image_once_to_the_codes_its_decode_gives(tmp_path, monkeypatch):
     """A 16-bit PNG's 8-bit codes straight from the decoder (``rint(c / 257)``) equal the
     codes of its linearised panorama re-encoded (the path it replaced, two decodes); an
     8-bit PNG's are its own; an EXR has none."""
@@ -199,7 +199,13 @@ def test_ldr_codes_reads_a_16_bit_image_once_to_the_codes_its_decode_gives(tmp_p
     raw[0, :3] = [[0, 0, 0], [65535, 65535, 65535], [128, 385, 386]]  # the ends and rounding edges
     path = tmp_path / "deep.png"
     cv2.imwrite(str(path), raw[:, :, ::-1])
+    import envlight.io.read
+
+    decodes = []
+    decode = envlight.io.read._read_with_cv2
+    monkeypatch.setattr(envlight.io.read, "_read_with_cv2", lambda p, **kw: decodes.append(p) or decode(p, **kw))
     codes, crop = ldr_codes(str(path), InputLimits())
+    assert len(decodes) == 1  # once, straight from the decoder
     assert crop is None and codes.dtype == np.uint8 and np.array_equal(codes, panorama_codes(io.read_panorama(path)))
     eight = tmp_path / "eight.png"
     cv2.imwrite(str(eight), codes[:, :, ::-1])

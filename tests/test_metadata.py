@@ -295,7 +295,7 @@ def test_read_sphere_places_a_partial_sphere_in_its_canvas(tmp_path: Path) -> No
     band's own, placed (the unseen part does not enter the expansion); a 2:1 image still
     carrying a crop's XMP is read as it is (its crop dropped)."""
     from envlight.hdr import pseudo_hdr
-    from envlight.jobs.sphere import place_result, read_sphere, sphere_codes
+    from envlight.jobs.sphere import place_result, read_sphere, sphere_codes, sphere_metadata
     from envlight.limits import InputLimits
 
     path, crop = _partial_sphere(tmp_path)
@@ -311,11 +311,12 @@ def test_read_sphere_places_a_partial_sphere_in_its_canvas(tmp_path: Path) -> No
     np.testing.assert_array_equal(placed.radiance[24:104], alone.radiance)
     assert not placed.radiance[:24].any() and not placed.clipped[:24].any() and not placed.underexposed[104:].any()
     assert place_result(alone, None) is alone
-    stale = gpano_xmp({"FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128, "CroppedAreaTopPixels": 24,
+    stale = gpano_xmp({"FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128, "CroppedAreaLeftPixels": 0, "CroppedAreaTopPixels": 24,
                        "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80})
     whole = write_jpeg(tmp_path / "whole.jpg", np.full((128, 256, 3), 90, np.uint8), xmp=stale)
     as_is, none = read_sphere(whole, InputLimits())
     assert none is None and as_is.pixels.shape == (128, 256, 3) and as_is.pixels.min() > 0
+    assert any("not the shape" in w for w in sphere_metadata(whole, InputLimits()).warnings)  # dropped for its shape
 
 
 def test_a_crop_the_limits_drop_is_refused_with_the_reason(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -338,6 +339,35 @@ def test_a_crop_the_limits_drop_is_refused_with_the_reason(tmp_path: Path, capsy
                     ["run", str(path), "-o", str(out)]):
         code, _, err = run_cli([*command, "--max-pixels", "30000"], capsys)
         assert code == 1 and "over --max-pixels=30000; crop ignored, and the 256x80 image is not a 2:1" in err, (command, err)
+    # a crop that is not the image's shape (a 200x80 image declaring a 256x80 crop): the same
+    wrong = write_jpeg(tmp_path / "wrong.jpg", np.full((80, 200, 3), 100, np.uint8), xmp=gpano_xmp(
+        {"FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128, "CroppedAreaLeftPixels": 0, "CroppedAreaTopPixels": 24,
+         "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80}))
+    for command in (["detect", str(wrong), "-o", str(out)], ["cubemap", str(wrong), "-o", str(out / "w.exr")]):
+        code, _, err = run_cli(command, capsys)
+        assert code == 1 and "is not the shape of the stored 200x80 image; crop ignored, and the 200x80 image is not a 2:1" in err, err
+
+
+def test_a_placed_pseudo_hdr_reports_the_photo_s_clipped_share(tmp_path: Path) -> None:
+    """A band whose left quarter is clipped: its pseudo-HDR, placed in the canvas, says 25 %
+    of the photo was clipped — the share of the pixels the phone saw (``HDRResult.known``),
+    not of the canvas (15.6 %); the EXR's attribute says the same."""
+    from envlight.hdr import PseudoHDRParams, pseudo_hdr
+    from envlight.jobs.merge import MergeWork, pseudo_hdr_of
+    from envlight.limits import InputLimits
+
+    rgb = np.full((80, 256, 3), 120, np.uint8)
+    rgb[:, :64] = 255
+    path = write_jpeg(tmp_path / "bright.jpg", rgb, xmp=gpano_xmp(
+        {"FullPanoWidthPixels": 256, "FullPanoHeightPixels": 128, "CroppedAreaLeftPixels": 0, "CroppedAreaTopPixels": 24,
+         "CroppedAreaImageWidthPixels": 256, "CroppedAreaImageHeightPixels": 80}))
+    placed = pseudo_hdr_of(str(path), PseudoHDRParams(), InputLimits())
+    alone = pseudo_hdr(io.read_codes(path, allow_aspect=True))
+    assert placed.radiance.shape == (128, 256, 3) and alone.clipped_fraction == pytest.approx(0.25, abs=0.01)
+    assert placed.clipped_fraction == alone.clipped_fraction and placed.underexposed_fraction == alone.underexposed_fraction
+    _, summary = MergeWork(PseudoHDRParams())((str(path),), tmp_path / "bright.exr")
+    assert summary["clipped_fraction"] == pytest.approx(alone.clipped_fraction, rel=1e-5)
+    assert float(io.read_exr_attributes(tmp_path / "bright.exr")["envlight:clipped_fraction"]) == pytest.approx(alone.clipped_fraction, rel=1e-5)
 
 
 def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
@@ -387,7 +417,7 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     manifest_path = tmp_path / "run" / "near" / "manifest.json"
     manifest = json.loads(manifest_path.read_text())
     for stage in ("pseudo_hdr", "cubemap"):  # as an older version recorded them
-        del manifest["stages"][stage]["params"]["partial_sphere"]
+        del manifest["stages"][stage]["params"]["revision"]
     manifest_path.write_text(json.dumps(manifest))
     code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
     assert code == 0 and "ran pseudo_hdr, cubemap" in err, err

@@ -26,16 +26,14 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
     the rig (lights, shadows as its effects block decides, SH ambient, cubemap reflections),
     right by the full panorama (image-based reference). Pure numpy ray casting, no GPU."""
     from envlight import io
-    from envlight.jobs import detect_job, detect_panorama
-    from envlight.jobs.sphere import place_sphere, sphere_metadata
-    from envlight.metadata import PhotoMetadata
+    from envlight.jobs import detect_job, detect_panorama, read_for_detect
+    from envlight.jobs.sphere import place_sphere
     from envlight.preview import PreviewParams, render_preview
 
     if width * height > MAX_PREVIEW_PIXELS:
         raise click.BadParameter(f"{width}x{height} has {width * height} pixels per half, over {MAX_PREVIEW_PIXELS} (2048x1024)", param_hint="--width/--height")
     job = detect_job(options | {"rig": rig, "quality": quality, "images": False})
-    metadata = sphere_metadata(panorama, job.limits) if job.read_metadata else PhotoMetadata()  # a partial sphere: in its canvas
-    loaded = io.read_panorama(panorama, **(job.limits.read_options() | ({"allow_aspect": True} if metadata.crop else {})))
+    loaded, metadata = read_for_detect(panorama, job, full_resolution=True)  # rendered from every pixel; a partial sphere in its canvas
     if lights_json:
         from envlight.errors import InputError
         from envlight.evaluate import rig_arrays

@@ -130,13 +130,12 @@ def mask_path(path: str | os.PathLike[str]) -> Path:
 
 
 #: The EXR attribute of a merge of a partial photo sphere already placed in its canvas
-#: (:func:`write_merge` with ``placed``; read by :func:`envlight.jobs.sphere.sphere_metadata`).
+#: (:func:`write_merge` of a result with ``known``; read by :func:`envlight.jobs.sphere.sphere_metadata`).
 PLACED_ATTRIBUTE = "envlight:gpano_crop_placed"
 
 
 def write_merge(path: str | os.PathLike[str], result: HDRResult, inputs: Sequence[str | os.PathLike[str]], *,
-                times_source: str | None = None, stage: str | None = None, half: bool = False, mask: bool = False,
-                placed: bool = False) -> dict[str, Any]:
+                times_source: str | None = None, stage: str | None = None, half: bool = False, mask: bool = False) -> dict[str, Any]:
     """Write a merge (``envlight hdr``, or ``envlight run``'s pseudo-HDR) as an EXR, atomically.
 
     The header: :meth:`envlight.hdr.HDRResult.attributes` (units, mode, method, response,
@@ -145,8 +144,8 @@ def write_merge(path: str | os.PathLike[str], result: HDRResult, inputs: Sequenc
     (``times_source``; None: :data:`PSEUDO_TIMES_SOURCE`, for a pseudo-HDR only) and the photo
     metadata of the first input that has any (:func:`~envlight.io.photo.photo_metadata_attributes`,
     named by ``envlight:metadata_from``), so the sun step works on the merge as on the
-    photos. ``placed``: the merge is a partial photo sphere already placed in its full canvas
-    (:data:`PLACED_ATTRIBUTE`: the copied GPano XMP still names the crop, which readers then
+    photos; a merge placed in a partial photo sphere's canvas (``result.known`` set) is marked
+    :data:`PLACED_ATTRIBUTE` (the copied GPano XMP still names the crop, which readers then
     leave alone). ``half``: half floats (clamped at 65504). ``mask``: also the 8-bit mask at
     :func:`mask_path`, 255 where ``result.clipped``. Returns the record ``envlight hdr``
     adds to its summary: inputs, times_source, metadata_from (None if none), output paths.
@@ -158,7 +157,7 @@ def write_merge(path: str | os.PathLike[str], result: HDRResult, inputs: Sequenc
     attributes = result.attributes() | {"envlight:inputs": ",".join(Path(p).name for p in inputs), "envlight:times_source": times_source}
     if stage is not None:
         attributes["envlight:stage"] = stage
-    if placed:
+    if result.known is not None:
         attributes[PLACED_ATTRIBUTE] = "1"
     metadata_from = None
     for item in inputs:  # place, time and GPano heading of the first photo that has any (docs/sun.md)

@@ -1,6 +1,7 @@
 """The readers' entry points: :func:`read_panorama` (any supported file to a
-:class:`~envlight.io.panorama.Panorama`, EXR read in strips of scanlines) and
-:func:`read_ldr_frame` (an 8-bit frame's raw codes)."""
+:class:`~envlight.io.panorama.Panorama`, EXR read in strips of scanlines),
+:func:`read_codes` (an LDR image's codes as the decoder gives them, 8- or 16-bit: the
+pseudo-HDR's input) and :func:`read_ldr_frame` (a bracket frame's 8-bit codes)."""
 
 from __future__ import annotations
 
@@ -106,7 +107,7 @@ def read_codes(
     refused (ImageShapeError)."""
     path = Path(path)
     if path.suffix.lower() in HDR_SUFFIXES:
-        raise ImageShapeError(f"{path}: is an HDR file; bracket frames must be 8-bit LDR images (JPEG/PNG/TIFF)")
+        raise ImageShapeError(f"{path}: is an HDR file; bracket frames and a pseudo-HDR's input are LDR images (JPEG/PNG/TIFF)")
     width, height = _checked_size(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
     raw = _read_with_cv2(path)
     if raw.shape[:2] != (height, width):
@@ -119,9 +120,9 @@ def read_ldr_frame(
 ) -> np.ndarray:
     """Read one 8-bit LDR frame (JPEG/PNG/TIFF) as its raw codes: ``(H, W, 3) uint8`` RGB.
 
-    For exposure-bracket merging and the pseudo-HDR (:mod:`envlight.hdr`), which need the
-    camera's code values, not linear light (:func:`read_codes`); 16-bit and HDR files are
-    refused (ImageShapeError).
+    For exposure-bracket merging (:mod:`envlight.hdr`), which needs the camera's code
+    values, not linear light (:func:`read_codes`; the pseudo-HDR reads those directly);
+    16-bit and HDR files are refused (ImageShapeError).
     """
     raw = read_codes(path, allow_aspect=allow_aspect, max_pixels=max_pixels)
     if raw.dtype != np.uint8:

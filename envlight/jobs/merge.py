@@ -104,6 +104,18 @@ def ldr_codes(path: str, limits: InputLimits) -> tuple[np.ndarray, PanoCrop | No
     return None  # a float image (a float TIFF) is read as HDR: no codes
 
 
+def pseudo_hdr_of(path: str, params: PseudoHDRParams, limits: InputLimits) -> HDRResult | None:
+    """The thesis's pseudo-HDR (:func:`envlight.hdr.pseudo_hdr`) of an LDR image's codes
+    (:func:`ldr_codes`), a partial photo sphere's placed in its canvas after the expansion
+    (:func:`envlight.jobs.sphere.place_result`); None for an HDR file. ``envlight hdr`` and
+    ``envlight run``'s pseudo-HDR stage both make it here."""
+    got = ldr_codes(path, limits)
+    if got is None:
+        return None
+    codes, crop = got
+    return place_result(pseudo_hdr(codes, params), crop)
+
+
 def check_sizes(paths: tuple[str, ...]) -> None:
     """All frames share one size (read from the headers), else an error naming the files."""
     sizes = {path: io.read_image_size(path) for path in paths}
@@ -128,23 +140,22 @@ class MergeWork:
     mask: bool = True
     limits: InputLimits = field(default_factory=InputLimits)
 
-    def merge(self, inputs: tuple[str, ...]) -> tuple[HDRResult, str | None, bool]:
-        """The merge of ``inputs``, where its exposure times came from (None: a pseudo-HDR's
-        schedule) and whether it was placed in a partial photo sphere's canvas."""
+    def merge(self, inputs: tuple[str, ...]) -> tuple[HDRResult, str | None]:
+        """The merge of ``inputs`` and where its exposure times came from (None: a
+        pseudo-HDR's schedule)."""
         if isinstance(self.params, PseudoHDRParams):
-            got = ldr_codes(inputs[0], self.limits)
-            if got is None:
+            result = pseudo_hdr_of(inputs[0], self.params, self.limits)
+            if result is None:
                 raise InputError(f"{inputs[0]}: already HDR; the pseudo-HDR is made from an 8-bit LDR image")
-            codes, crop = got
-            return place_result(pseudo_hdr(codes, self.params), crop), None, crop is not None
+            return result, None
         check_sizes(inputs)  # missing/unreadable files first, with the usual message
         times, source = frame_times(inputs, self.exposure_times, self.ev)
         frames = [io.read_ldr_frame(path, **self.limits.read_options()) for path in inputs]
-        return merge_bracket(frames, times, self.params), source, False
+        return merge_bracket(frames, times, self.params), source
 
     def __call__(self, inputs: tuple[str, ...], output: Path) -> tuple[HDRResult, dict[str, Any]]:
         """Merge ``inputs`` into ``output`` (and its mask); returns the result and its JSON
         summary (:meth:`HDRResult.summary` and what was written)."""
-        result, source, placed = self.merge(inputs)
-        written = io.write_merge(output, result, inputs, times_source=source, half=self.half, mask=self.mask, placed=placed)
+        result, source = self.merge(inputs)
+        written = io.write_merge(output, result, inputs, times_source=source, half=self.half, mask=self.mask)
         return result, result.summary() | written

@@ -24,7 +24,7 @@ import numpy as np
 from envlight import io
 from envlight.jobs.artefacts import write_detect_artefacts
 from envlight.jobs.options import DetectJob
-from envlight.jobs.sphere import place_sphere, sphere_metadata
+from envlight.jobs.sphere import place_sphere, sphere_limits, sphere_metadata
 
 if TYPE_CHECKING:  # types only: effects and sun (and what only they use) load in prepare_detection's thread
     from envlight.detect import DetectResult
@@ -119,15 +119,17 @@ def _detect_and_decide(panorama: io.Panorama, job: DetectJob, metadata: PhotoMet
     return dataclasses.replace(detection, document=orient_lights(document), as_loaded=detection.as_loaded and not job.pseudo_hdr)
 
 
-def read_for_detect(path: str | Path, job: DetectJob) -> tuple[io.Panorama, PhotoMetadata]:
+def read_for_detect(path: str | Path, job: DetectJob, *, full_resolution: bool = False) -> tuple[io.Panorama, PhotoMetadata]:
     """Read a panorama and its photo-sphere metadata (a GPano-cropped partial panorama
-    is accepted whatever its aspect ratio)."""
+    is accepted whatever its aspect ratio); ``full_resolution``: every pixel decoded (no
+    reduced JPEG decode, no downsampling to the analysis width; ``preview`` renders them)."""
     from envlight.metadata import PhotoMetadata
 
     metadata = sphere_metadata(path, job.limits) if job.read_metadata else PhotoMetadata()
-    if metadata.crop is not None and not job.limits.allow_aspect:
-        job = dataclasses.replace(job, limits=dataclasses.replace(job.limits, allow_aspect=True))
+    job = dataclasses.replace(job, limits=sphere_limits(job.limits, metadata.crop))
     prepare_detection()  # meanwhile: the decode below releases the GIL
+    if full_resolution:
+        return io.read_panorama(path, linearise=not job.params.thesis, **job.limits.read_options()), metadata
     return read_for_job(path, job, reduced=metadata.crop is None), metadata
 
 
@@ -276,7 +278,7 @@ def detect_file(path: str | Path, folder: Path | None, job: DetectJob) -> JobRes
     (the document is still returned)."""
     panorama, metadata = read_for_detect(path, job)
     shown = None
-    if folder is not None and job.images and not (job.pseudo_hdr or job.yaw_deg):  # else not the pixels analysed
+    if folder is not None and job.images and not (job.pseudo_hdr or job.yaw_deg or metadata.crop):  # else not the pixels analysed
         from envlight.draw import display_image
 
         shown = meanwhile(display_image, panorama.pixels, linear=not job.params.thesis)

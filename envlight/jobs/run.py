@@ -91,7 +91,7 @@ def detect_stage(job: DetectJob) -> Stage:
     def execute(path: str, folder: Path) -> list[Path]:
         return [Path(p) for p in detect_file(path, folder, job).artefacts]
 
-    params = params_to_dict(job.params) | job.record() | {"keep_stages": job.keep_stages, "images": job.images}
+    params = params_to_dict(job.params) | job.record() | {"keep_stages": job.keep_stages, "images": job.images} | _stage_record(job.limits)
     return Stage("detect", params, execute)
 
 
@@ -99,23 +99,21 @@ def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
     """The thesis's §4.4 stage: an LDR input's pseudo-HDR as ``hdr.exr`` (float), written by
     :func:`envlight.io.write_merge` as ``envlight hdr`` writes it (the same header attributes;
     no mask); an HDR input is already HDR and gets no artefact."""
-    from envlight.hdr import PseudoHDRParams, pseudo_hdr  # here: not on every detect
-    from envlight.jobs.merge import ldr_codes
-    from envlight.jobs.sphere import place_result
+    from envlight.hdr import PseudoHDRParams  # here: not on every detect
+    from envlight.jobs.merge import pseudo_hdr_of
 
     params = PseudoHDRParams()
 
     def execute(path: str, folder: Path) -> list[Path]:
-        got = ldr_codes(path, limits)  # the codes as envlight hdr reads them
-        if got is None:
+        result = pseudo_hdr_of(path, params, limits)  # as envlight hdr makes it
+        if result is None:
             (folder / PSEUDO_HDR_NAME).unlink(missing_ok=True)  # a stale one would feed the cube map
             return []
-        codes, crop = got
         target = folder / PSEUDO_HDR_NAME
-        io.write_merge(target, place_result(pseudo_hdr(codes, params), crop), [path], stage="pseudo-hdr (thesis 4.4)", placed=crop is not None)
+        io.write_merge(target, result, [path], stage="pseudo-hdr (thesis 4.4)")
         return [target]
 
-    return Stage("pseudo_hdr", params_to_dict(params) | _sphere_record(limits), execute)
+    return Stage("pseudo_hdr", params_to_dict(params) | _stage_record(limits), execute)
 
 
 def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half", limits: InputLimits = InputLimits()) -> Stage:
@@ -128,14 +126,20 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
         return cube_to_files(panorama, params, str(folder / "cubemap.exr"), "exr", dtype)
 
     record = {"face_size": params.face_size, "filter": params.filter, "layout": params.layout,
-              "vcross_style": params.vcross_style, "dtype": dtype, "source": f"{PSEUDO_HDR_NAME} if present, else the input"} | _sphere_record(limits)
+              "vcross_style": params.vcross_style, "dtype": dtype, "source": f"{PSEUDO_HDR_NAME} if present, else the input"} | _stage_record(limits)
     return Stage("cubemap", record, execute)
 
 
-def _sphere_record(limits: InputLimits) -> dict[str, object]:
-    """What a stage's output also depends on: how a partial photo sphere is read (placed in
-    its GPano canvas, envlight.jobs.sphere) and the input limits that decide it."""
-    return {"partial_sphere": "placed in its GPano canvas"} | limits.read_options()
+#: Raised whenever a stage's outputs change for the same input and parameters (2: partial
+#: photo spheres placed in their canvas, a crop not of the image's shape ignored, no sun below
+#: the horizon), so that a manifest written before re-runs every stage.
+STAGE_REVISION = 2
+
+
+def _stage_record(limits: InputLimits) -> dict[str, object]:
+    """What every stage's output also depends on: :data:`STAGE_REVISION` and the input limits
+    (they decide how a partial photo sphere is read)."""
+    return {"revision": STAGE_REVISION} | limits.read_options()
 
 
 @dataclass(frozen=True)

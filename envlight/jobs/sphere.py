@@ -24,10 +24,18 @@ from envlight.errors import ImageShapeError
 from envlight.io.merged import PLACED_ATTRIBUTE
 from envlight.jobs.options import DEFAULT_ANALYSIS_WIDTH
 from envlight.limits import InputLimits
+from envlight.metadata import (
+    PanoCrop,
+    PhotoMetadata,
+    bound_canvas,
+    crop_for_image,
+    parse_metadata,
+    place_in_canvas,
+    without_crop,
+)
 
 if TYPE_CHECKING:
     from envlight.hdr import HDRResult
-    from envlight.metadata import PanoCrop, PhotoMetadata
 
 #: A partial panorama's canvas is made at no more than this many times the stored image's
 #: pixels (or :data:`DEFAULT_ANALYSIS_WIDTH` × half of it, if that is more): the unknown
@@ -49,34 +57,39 @@ def canvas_width(crop: PanoCrop, image_shape: tuple[int, int], analysis_width: i
 def sphere_metadata(path: str | Path, limits: InputLimits) -> PhotoMetadata:
     """The photo-sphere metadata of ``path``: parsed (:func:`envlight.metadata.parse_metadata`),
     its GPano crop dropped when the declared canvas is over ``limits.max_pixels``
-    (:func:`~envlight.metadata.bound_canvas`; an image that is then not 2:1 is refused with
-    that reason, ImageShapeError, unless ``limits.allow_aspect``) or is not the stored image's shape
-    (:func:`~envlight.metadata.crop_for_image`), each with a warning in ``warnings``, and
-    when the file is a merge already placed in its canvas
-    (:data:`envlight.io.merged.PLACED_ATTRIBUTE`)."""
-    from envlight.metadata import bound_canvas, crop_for_image, parse_metadata, without_crop
-
+    (:func:`~envlight.metadata.bound_canvas`) or is not the stored image's shape
+    (:func:`~envlight.metadata.crop_for_image`), each with a warning in ``warnings`` — an
+    image that is then not 2:1 is refused with that reason (ImageShapeError) unless
+    ``limits.allow_aspect`` — and, silently, when the file is a merge already placed in its
+    canvas (:data:`envlight.io.merged.PLACED_ATTRIBUTE`)."""
     raw = io.read_photo_metadata(path)
     parsed = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
     metadata = bound_canvas(parsed, limits.max_pixels)
-    if parsed.crop is not None and metadata.crop is None:  # dropped for the limits: the image alone must be a panorama
-        width, height = io.read_image_size(path)
-        if width != 2 * height and not limits.allow_aspect:
-            raise ImageShapeError(f"{path}: {metadata.warnings[-1]}, and the {width}x{height} image is not a 2:1 panorama "
-                                  "(use --allow-aspect to take it as one)")
     if metadata.crop is None:
-        return metadata
-    if Path(path).suffix.lower() == ".exr" and PLACED_ATTRIBUTE in io.read_exr_attributes(path):  # already in its canvas
+        pass
+    elif Path(path).suffix.lower() == ".exr" and PLACED_ATTRIBUTE in io.read_exr_attributes(path):  # already in its canvas
         return without_crop(metadata, None)
-    return crop_for_image(metadata, *io.read_image_size(path))
+    else:
+        metadata = crop_for_image(metadata, *io.read_image_size(path))
+    dropped = metadata.warnings[len(parsed.warnings):] if parsed.crop is not None and metadata.crop is None else ()
+    if dropped and not limits.allow_aspect:  # the image alone must then be a panorama
+        width, height = io.read_image_size(path)
+        if width != 2 * height:
+            raise ImageShapeError(f"{path}: {'; '.join(dropped)}, and the {width}x{height} image is not a 2:1 panorama "
+                                  "(use --allow-aspect to take it as one)")
+    return metadata
+
+
+def sphere_limits(limits: InputLimits, crop: PanoCrop | None) -> InputLimits:
+    """``limits`` for reading an image placed by ``crop``: a crop's image has the crop's shape,
+    whatever its aspect (``allow_aspect``); unchanged without a crop."""
+    return limits if crop is None or limits.allow_aspect else dataclasses.replace(limits, allow_aspect=True)
 
 
 def place_sphere(pixels: np.ndarray, crop: PanoCrop, analysis_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``pixels`` ``(h, w, C)`` (any channels) in the full canvas of ``crop``
     (:func:`envlight.metadata.place_in_canvas`: ``(canvas, valid)``, unknown pixels 0), at
     most :func:`canvas_width` wide."""
-    from envlight.metadata import place_in_canvas
-
     return place_in_canvas(pixels, crop, analysis_width=canvas_width(crop, pixels.shape[:2], analysis_width))
 
 
@@ -89,7 +102,7 @@ def read_sphere(path: str | Path, limits: InputLimits = InputLimits(), metadata:
     crop = metadata.crop
     if crop is None:
         return io.read_panorama(path, **limits.read_options()), None
-    panorama = io.read_panorama(path, **(limits.read_options() | {"allow_aspect": True}))
+    panorama = io.read_panorama(path, **sphere_limits(limits, crop).read_options())
     canvas, _ = place_sphere(panorama.pixels, crop)
     return dataclasses.replace(panorama, pixels=np.ascontiguousarray(canvas), clipped=None,
                                source_size=(panorama.width, panorama.height), reduce=1), crop
@@ -101,7 +114,7 @@ def sphere_codes(path: str | Path, limits: InputLimits) -> tuple[np.ndarray, Pan
     (:func:`place_result`; None: a whole panorama). A partial sphere is accepted whatever
     its aspect."""
     crop = sphere_metadata(path, limits).crop
-    return io.read_codes(path, **(limits.read_options() | ({"allow_aspect": True} if crop is not None else {}))), crop
+    return io.read_codes(path, **sphere_limits(limits, crop).read_options()), crop
 
 
 def place_result(result: HDRResult, crop: PanoCrop | None) -> HDRResult:
