@@ -55,6 +55,7 @@ from envlight.recover import (  # noqa: E402
     MIN_MEASURED_SHARE,
     Prior,
     RecoverParams,
+    at_work_width,
     clipped_blobs,
     share_to_log_gain,
     sky_over_clip,
@@ -85,9 +86,7 @@ def _collect_photo(rows: dict[str, list], file: Path, name: str, truth: np.ndarr
     photo = io.read_panorama(file, analysis_width=2048)
     pixels = photo.pixels
     clipped = photo.clipped if photo.clipped is not None else at_clip_level(pixels, 1.0).astype(np.float32)
-    work_width = RecoverParams().work_width
-    if pixels.shape[1] > work_width:  # as recover_clipped sees a wider photo
-        pixels, clipped = (np.ascontiguousarray(area_downsample(a, work_width), dtype=np.float32) for a in (pixels, clipped))
+    pixels, clipped, _ = at_work_width(pixels, clipped, None, RecoverParams().work_width)  # as recover_clipped sees it
     h, w = clipped.shape
     exposed = truth * np.float32(exposure_scale(truth, params))
     if exposed.shape[1] != w:

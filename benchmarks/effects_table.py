@@ -257,7 +257,7 @@ def phone_table(blobs_npz: Path | None = None) -> None:
     """Both rigs from a simulated single phone photo (:mod:`envlight.capture`, mean
     metering, JPEG q90), scored against the HDR; the adaptive rig decided on the estimated
     radiance detection measured, as ``envlight detect`` decides it. With ``blobs_npz``
-    (photo_bench's blob collection) each scene's clipped-light prior is fitted on the others."""
+    (clip_prior_fit's blob collection (--cache)) each scene's clipped-light prior is fitted on the others."""
     import tempfile
 
     from clip_prior_fit import load_blobs

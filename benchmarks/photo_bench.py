@@ -28,8 +28,8 @@ Without ``--holdout`` the figures are in-sample: the shipped prior was fitted on
 scenes. With ``--holdout BLOBS`` each scene is detected with the prior and the ground's
 albedo (``sun_ground_albedo``) refitted on the other 27 scenes' blobs
 (:func:`held_out_recover`); the rest of the design (which cues, the pair of models, the sun
-test's thresholds with its blue sky, the disc share, the others' cap, the sky's weight) was
-chosen on these scenes and stays in-sample. Two settings were also picked leave one scene
+test's thresholds with its blue and bright sky, the disc share, the others' cap) was
+chosen on these scenes and stays in-sample. Two settings were picked leave one scene
 out from several such runs (``benchmarks/nested_pick.py``), and the constants shipped are
 the picks: the fit's weight power (0.5 for all 28 scenes, clip_prior_fit.WEIGHT_POWER) and
 the sky's weight (0.75 for all 28 with the final estimate, RecoverParams.sun_sky_weight).

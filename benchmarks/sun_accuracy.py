@@ -247,7 +247,7 @@ def main() -> None:
     parser.add_argument("--rig", default="adaptive", choices=["adaptive", "full"], help="envlight detect --rig")
     parser.add_argument("--brackets", action="store_true", help="only the tagged −8…+2 EV brackets merged by envlight hdr")
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
-                        help="photos detected with the clipped-light prior fitted on the other scenes (photo_bench's blob collection)")
+                        help="photos detected with the clipped-light prior fitted on the other scenes (clip_prior_fit's blob collection (--cache))")
     args = parser.parse_args()
     print(f"rig: {args.rig}")
     if args.brackets:

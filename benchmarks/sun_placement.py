@@ -66,7 +66,15 @@ from envlight.frame import (  # noqa: E402
     row_elevations,
     row_solid_angles,
 )
-from envlight.recover import BLOB_CLIPPED, CONTOUR_LUMINANCE, Blob, RecoverParams, recover_clipped, sun_centre  # noqa: E402
+from envlight.recover import (  # noqa: E402
+    BLOB_CLIPPED,
+    CONTOUR_LUMINANCE,
+    Blob,
+    RecoverParams,
+    at_work_width,
+    recover_clipped,
+    sun_centre,
+)
 
 HORIZON_CUT_DEG = 10.0
 
@@ -208,7 +216,7 @@ def place(method: str, image: np.ndarray, clipped: np.ndarray, blob: Blob) -> np
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="photo_bench's blob collection: each scene's prior fitted on the others")
+    parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="clip_prior_fit's blob collection (--cache): each scene's prior fitted on the others")
     parser.add_argument("--captures", default=",".join(CAPTURES))
     parser.add_argument("--methods", default="shipped,gradient,widest-row")
     parser.add_argument("--synthetic", action="store_true", help="the synthetic skies of tests/synthetic.py instead of the corpus")
@@ -222,8 +230,7 @@ def main() -> int:
         if not suns:
             print(f"| {name} | {capture} | " + " | ".join("no sun" for _ in methods) + " |")
             continue
-        small = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32) if image.shape[1] > params.work_width else image
-        small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32) if image.shape[1] > params.work_width else clipped
+        small, small_clipped, _ = at_work_width(image, clipped, None, params.work_width)
         found = {method: place(method, small, small_clipped, suns[0]) for method in methods}
         cells = []
         for method in methods:

@@ -490,6 +490,17 @@ def share_to_log_gain(logit_share: float | np.ndarray, log_measured_share: float
     return logit_share - log_measured_share + np.log1p(-m)
 
 
+def at_work_width(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None, work_width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``image``, ``clipped`` and ``valid`` as :func:`recover_clipped` finds blobs on them:
+    area-downsampled (:func:`envlight.frame.area_downsample`) to ``work_width`` columns if
+    wider (``valid`` true where at least half its pixels are), else as they are."""
+    if image.shape[1] <= work_width:
+        return image, clipped, valid
+    small_valid = None if valid is None else area_downsample(valid.astype(np.float32), work_width) >= 0.5
+    return (np.ascontiguousarray(area_downsample(image, work_width), dtype=np.float32),
+            np.ascontiguousarray(area_downsample(clipped, work_width), dtype=np.float32), small_valid)
+
+
 def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams(), *,
                     valid: np.ndarray | None = None, place_and_time: bool = False, sun_up: bool = True) -> RecoverResult:
     """Estimate the radiance an LDR photo clipped off: each clipped blob
@@ -518,13 +529,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     nothing = RecoverResult(image=image, estimates=(), owner=owner)
     if params.method == "none" or not np.any(clipped >= BLOB_CLIPPED):
         return nothing
-    small_image, small_clipped, small_valid = image, clipped, valid
-    if w > params.work_width:
-
-        small_image = np.ascontiguousarray(area_downsample(image, params.work_width), dtype=np.float32)
-        small_clipped = np.ascontiguousarray(area_downsample(clipped, params.work_width), dtype=np.float32)
-        if valid is not None:
-            small_valid = area_downsample(valid.astype(np.float32), params.work_width) >= 0.5
+    small_image, small_clipped, small_valid = at_work_width(image, clipped, valid, params.work_width)
     blobs = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid)
              if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
     if not blobs:

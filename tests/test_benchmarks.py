@@ -36,4 +36,6 @@ def test_held_out_recover_fits_the_shipped_kind_of_prior_without_the_scene() -> 
     assert params.prior.members == fit_prior({k: v[data["scene"] != "a"] for k, v in data.items()}).members  # without scene a
     assert params.prior.members != fit_prior(data).members
     assert params.sun_ground_albedo == fit_ground_albedo(data, exclude="a") and params.sun_ground_albedo in ALBEDOS
+    # scene b's suns move the albedo: held out, its own are left out of the fit
+    assert held_out_recover(data, "b").sun_ground_albedo == fit_ground_albedo(data, exclude="b") != fit_ground_albedo(data)
     assert held_out_recover(None, "a") is None
