@@ -101,7 +101,7 @@ def oracle_panorama(photo: io.Panorama, truth: np.ndarray, scale: float) -> io.P
 
 
 def run(names: list[str], captures: list[str], methods: list[str], folder: Path, *, blobs: dict[str, np.ndarray] | None = None,
-        shrink: float = RecoverParams.shrink, target: str = PAIR, overrides: dict[str, float | int] | None = None,
+        target: str = PAIR, overrides: dict[str, float | int] | None = None,
         weight_power: float = WEIGHT_POWER, width: int | None = None) -> list[dict[str, object]]:
     """Every (scene, capture, method) row; with ``blobs`` (clip_prior_fit's collection) the
     prior used on a scene is fitted on the other scenes only; with ``width`` each HDR is
@@ -112,7 +112,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
     for name in names:
         truth = io.read_panorama(paths[name]).pixels
         reference: TruthReference = prepare_truth(truth, EvalParams())
-        recover = held_out_recover(blobs, name, RecoverParams(shrink=shrink), target=target, power=weight_power)
+        recover = held_out_recover(blobs, name, RecoverParams(), target=target, power=weight_power)
         recover = dataclasses.replace(recover, **(overrides or {}))  # trials override even what was fitted
         photographed = truth if width is None else resampled(truth, width)
         for capture in captures:
@@ -212,7 +212,6 @@ def main() -> None:
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
                         help="score 'new' held out: each scene with the prior fitted on the other scenes' blobs "
                              "(the cache of benchmarks/clip_prior_fit.py --cache, collected first if missing)")
-    parser.add_argument("--shrink", type=float, default=RecoverParams.shrink, help="RecoverParams.shrink for 'new' (trials)")
     parser.add_argument("--target", choices=TARGETS, default=PAIR, help=f"with --holdout: what the prior models (shipped: {PAIR})")
     parser.add_argument("--weight-power", type=float, default=WEIGHT_POWER, help="with --holdout: the prior's fit weights, energy share "
                         f"to this power (shipped: {WEIGHT_POWER}); benchmarks/nested_pick.py picks it per scene from several runs' CSVs")
@@ -237,7 +236,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         defaults = RecoverParams()  # each value in its field's type (max_blobs=16 an int)
         overrides = {key: type(getattr(defaults, key))(value) for key, value in (item.split("=") for item in args.set if item)}
-        rows = run(names, captures, methods, Path(tmp), blobs=blobs, shrink=args.shrink, target=args.target, overrides=overrides,
+        rows = run(names, captures, methods, Path(tmp), blobs=blobs, target=args.target, overrides=overrides,
                    weight_power=args.weight_power, width=args.width)
     report(rows, captures, methods, per_scene=args.per_scene)
     if args.csv:
