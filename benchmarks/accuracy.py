@@ -51,6 +51,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
 
+from scenes import resampled  # noqa: E402
+
 from envlight import io  # noqa: E402
 from envlight.capture import CaptureParams, exposure_scale, photograph  # noqa: E402
 from envlight.evaluate import EvalResult, TruthReference, prepare_truth, score_environment, score_rig  # noqa: E402
@@ -86,15 +88,6 @@ def have_module(name: str) -> bool:
 # --------------------------------------------------------------------------- input conditions
 
 
-def upscale(image: np.ndarray, width: int) -> np.ndarray:
-    import cv2
-
-    h, w = image.shape[:2]
-    if w == width:
-        return image
-    return cv2.resize(image, (width, width // 2), interpolation=cv2.INTER_LINEAR)
-
-
 def phone_codes(radiance: np.ndarray) -> np.ndarray:
     """The phone capture of envlight.capture (mean metering -> 0.18, clip, sRGB, 8 bit),
     before the JPEG step (make_inputs writes the JPEG)."""
@@ -106,7 +99,7 @@ def make_inputs(truths: dict[str, np.ndarray], folder: Path, timing_scenes: tupl
     files: dict[tuple[str, str, str], Path] = {}
     for scene, truth in truths.items():
         for size, width in SIZES.items():
-            big = upscale(truth, width)
+            big = resampled(truth, width)
             if size == "2K" or scene in timing_scenes:
                 path = folder / f"{scene}-{size}.exr"
                 io.write_exr(path, big, dtype="half")
@@ -121,7 +114,7 @@ def make_inputs(truths: dict[str, np.ndarray], folder: Path, timing_scenes: tupl
 def bracket_frames(truth: np.ndarray, width: int) -> tuple[list[np.ndarray], np.ndarray]:
     from envlight.hdr import simulate_bracket
 
-    big = upscale(truth, width)
+    big = resampled(truth, width)
     return simulate_bracket(big, BRACKET_EVS, scale=exposure_scale(big, CaptureParams("mean")), jpeg_quality=JPEG_QUALITY)
 
 

@@ -122,8 +122,10 @@ def envlight_command() -> list[str]:
 
 
 def upscaled(width: int) -> np.ndarray:
-    source = io.read_panorama(ROOT / "fixtures" / "corpus" / "sunrise.exr").pixels
-    return cv2.resize(source, (width, width // 2), interpolation=cv2.INTER_LINEAR)
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from scenes import resampled
+
+    return resampled(io.read_panorama(ROOT / "fixtures" / "corpus" / "sunrise.exr").pixels, width)
 
 
 def write_jpeg(path: Path, linear: np.ndarray, *, grain: float = 0.0) -> Path:
@@ -290,7 +292,8 @@ def part_decode(folder: Path, widths: tuple[int, ...] = (8192, 5760)) -> list[st
     (benchmarks/accuracy.py's ``phone_codes``, JPEG q90): the default job with and without
     ``fast_decode``, in process, each rig scored against the scene's HDR."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, score, upscale
+    from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, score
+    from scenes import resampled
 
     from envlight.evaluate import prepare_truth
     from envlight.jobs import DetectJob, detect_file
@@ -306,7 +309,7 @@ def part_decode(folder: Path, widths: tuple[int, ...] = (8192, 5760)) -> list[st
         reference = prepare_truth(truth)
         for width in widths:
             path = folder / f"{scene}-{width}.jpg"
-            io.write_image(path, phone_codes(upscale(truth, width)), quality=JPEG_QUALITY)
+            io.write_image(path, phone_codes(resampled(truth, width)), quality=JPEG_QUALITY)
             jobs = (DetectJob(fast_decode=False), DetectJob())
             full, reduced = (detect_file(path, None, job).document for job in jobs)
             scores = [score(d, reference) for d in (full, reduced)]

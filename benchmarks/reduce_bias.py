@@ -19,7 +19,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, upscale  # noqa: E402
+from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes  # noqa: E402
+from scenes import resampled  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.ambient import mean_luminance  # noqa: E402
@@ -36,7 +37,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for scene in SCENES:
             path = Path(tmp) / f"{scene}.jpg"
-            io.write_image(path, phone_codes(upscale(io.read_panorama(CORPUS / f"{scene}.exr").pixels, args.width)), quality=JPEG_QUALITY)
+            io.write_image(path, phone_codes(resampled(io.read_panorama(CORPUS / f"{scene}.exr").pixels, args.width)), quality=JPEG_QUALITY)
             full = io.read_panorama(path).pixels
             for factor in (2, 4, 8):
                 reduced = io.read_panorama(path, reduce=factor).pixels
