@@ -73,19 +73,19 @@ def estimates_clipped(params: DetectParams, clip_level: float | None) -> bool:
 
 
 def recover_for_detect(image: np.ndarray, params: DetectParams, *, clip_level: float | None, clipped: np.ndarray | None,
-                       recover: RecoverParams | None = None, valid: np.ndarray | None = None, place_and_time: bool = False,
-                       sun_up: bool = True) -> RecoverResult | None:
+                       recover: RecoverParams | None = None, valid: np.ndarray | None = None,
+                       sun_above_horizon: bool | None = None) -> RecoverResult | None:
     """The clipped-light estimate :func:`envlight.detect.detect` applies (:func:`envlight.recover.recover_clipped`,
     in the image's units), or None where it does not apply: HDR input, ``params.thesis``,
     ``params.recover`` other than "prior". ``valid``: known pixels of a partial panorama;
-    ``place_and_time``, ``sun_up``: as :func:`envlight.recover.recover_clipped` takes them."""
+    ``sun_above_horizon``: as :func:`envlight.recover.recover_clipped` takes it."""
     if not estimates_clipped(params, clip_level):
         return None
     if clipped is None:
         clipped = at_clip_level(image, clip_level)
     level = np.float32(clip_level)
     result = recover_clipped(image / level if level != 1.0 else image, clipped, recover or RecoverParams(), valid=valid,
-                             place_and_time=place_and_time, sun_up=sun_up)
+                             sun_above_horizon=sun_above_horizon)
     return result if level == 1.0 else replace(result, image=result.image * level)
 
 

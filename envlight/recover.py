@@ -502,7 +502,7 @@ def at_work_width(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | No
 
 
 def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParams = RecoverParams(), *,
-                    valid: np.ndarray | None = None, place_and_time: bool = False, sun_up: bool = True) -> RecoverResult:
+                    valid: np.ndarray | None = None, sun_above_horizon: bool | None = None) -> RecoverResult:
     """Estimate the radiance an LDR photo clipped off: each clipped blob
     (:func:`clipped_blobs`, found on the image area-downsampled to at most ``work_width``
     columns, the resolution the prior was fitted at) gets the gain
@@ -518,11 +518,11 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     its partly clipped pixels). Domain: ``image`` ``(H, W, 3)`` finite ≥ 0 with clip level
     1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
-    ``place_and_time``: the photo's place and time are known, so the sun step
-    (:func:`envlight.sun.apply_sun`) brings the sky in at the sun's true position: a
-    recognised sun keeps the prior's gain here (one sky per sun). ``sun_up``: False when the
-    place and time put the sun below the horizon: no blob is then the sun (a twilight glow, a
-    lamp or the moon), each keeps the prior's gain.
+    ``sun_above_horizon``: None when the photo's place and time are unknown; else whether
+    they put the sun above the horizon. True: the sun step (:func:`envlight.sun.apply_sun`)
+    brings the sky in at the sun's true position, so a recognised sun keeps the prior's gain
+    here (one sky per sun). False: no blob is the sun (a twilight glow, a lamp or the moon),
+    each keeps the prior's gain.
     """
     h, w = clipped.shape
     owner = np.zeros((h, w), dtype=np.int32)
@@ -544,7 +544,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     sun_index = None
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
     b = blobs[top]
-    if (sun_up and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
+    if (sun_above_horizon is not False and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
             and _sky_share(small_image, small_clipped, small_valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"]))
             >= params.sun_min_blue_sky):
@@ -552,7 +552,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     sun_gains: dict[str, float] = {}
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
-        if not place_and_time:
+        if sun_above_horizon is None:
             gains[top], sun_gains = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []

@@ -248,7 +248,7 @@ def apply_sun(
        A sun the clipped-light estimate already gave energy to (``irradiance_source:
        "estimated"``) takes ``sqrt(E_estimate · E_sky)`` instead, cross-checked
        (:func:`cross_check`); with place and time the estimate holds no clear sky of its
-       own (:func:`envlight.jobs.photo.detect_photo` passes ``place_and_time`` to
+       own (:func:`envlight.jobs.photo.detect_photo` passes ``sun_above_horizon`` to
        :func:`envlight.recover.recover_clipped`), so the sky enters once, at the sun's true position.
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.

@@ -650,8 +650,8 @@ def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> No
     h, w = clipped.shape
     omega = row_solid_angles(h, w)
 
-    def disc_excess(params: RecoverParams, place_and_time: bool = False) -> tuple[float, object]:
-        result = recover_clipped(photo, clipped, params, place_and_time=place_and_time)
+    def disc_excess(params: RecoverParams, sun_above_horizon: bool | None = None) -> tuple[float, object]:
+        result = recover_clipped(photo, clipped, params, sun_above_horizon=sun_above_horizon)
         (sun,) = [e for e in result.estimates if e.kind == "sun"]
         rows, cols = _core_disc(sun_centre(sun.blob), params.sun_core_deg, h, w)
         added = luminance(result.image)[rows, cols].astype(np.float64) - luminance(photo)[rows, cols]
@@ -666,7 +666,7 @@ def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> No
     share = min(1.0, (RecoverParams().sun_disc_radius_deg / alone.blob.radius_deg) ** 2)
     assert share < 0.6 and min(beam, sun.gain - 1.0) > 1.5 * share * (sun.gain - 1.0)  # the beam is more than that share
     assert geometric == pytest.approx(share * (alone.gain - 1.0) * low, rel=0.1) and not alone.sky_gains
-    placed, sun_placed = disc_excess(RecoverParams(), place_and_time=True)
+    placed, sun_placed = disc_excess(RecoverParams(), sun_above_horizon=True)
     assert placed == pytest.approx(share * (sun_placed.gain - 1.0) * low, rel=0.1) and not sun_placed.sky_gains
 
 
@@ -695,7 +695,7 @@ def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
     assert sun.gain == pytest.approx(prior_gain ** (1.0 - weight) * sky**weight, rel=rtol(np.float64))
     (alone,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_sky_weight=0.0)).estimates if e.kind == "sun"]
     assert not alone.sky_gains and alone.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
-    (placed,) = [e for e in recover_clipped(photo, clipped, place_and_time=True).estimates if e.kind == "sun"]  # the sun step brings the sky
+    (placed,) = [e for e in recover_clipped(photo, clipped, sun_above_horizon=True).estimates if e.kind == "sun"]  # the sun step brings the sky
     assert not placed.sky_gains and placed.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
     assert all(not e.sky_gains for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
@@ -714,8 +714,8 @@ def test_a_sun_below_the_horizon_by_place_and_time_is_no_sun_in_the_photo() -> N
 
     scene, _ = sunny_scene()
     photo, clipped = photo_of(scene, MEAN)
-    assert [e for e in recover_clipped(photo, clipped, place_and_time=True).estimates if e.kind == "sun"]
-    night = recover_clipped(photo, clipped, place_and_time=True, sun_up=False).estimates
+    assert [e for e in recover_clipped(photo, clipped, sun_above_horizon=True).estimates if e.kind == "sun"]
+    night = recover_clipped(photo, clipped, sun_above_horizon=False).estimates
     assert not [e for e in night if e.kind == "sun"] and max(e.gain for e in night) > 1.0
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
     job = DetectJob(images=False, read_metadata=False)

@@ -159,8 +159,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
         as_loaded = False
     clip_level = panorama.clip_level
     recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover, valid=valid,
-                                   place_and_time=metadata.has_place_and_time,  # then the sun step brings the sky: one per sun
-                                   sun_up=_sun_up(metadata, job.sun or SunParams()))
+                                   sun_above_horizon=_sun_above_horizon(metadata, job.sun or SunParams()))
     estimated = recovered is not None and bool(recovered.estimates)
     scoring = None
     if score is not None:  # the truth: the radiance detection measures (estimated, unknown area zeroed)
@@ -181,12 +180,12 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     return Detection(image, dataclasses.replace(result, lights=sun.lights), document, as_loaded and not estimated, scoring)
 
 
-def _sun_up(metadata: PhotoMetadata, params: SunParams) -> bool:
+def _sun_above_horizon(metadata: PhotoMetadata, params: SunParams) -> bool | None:
     """Whether the photo's place and time put the sun above the horizon
-    (:func:`envlight.sun.photo_solar_position`, as the sun step computes it); True without them."""
+    (:func:`envlight.sun.photo_solar_position`, as the sun step computes it); None without them."""
     from envlight.sun import photo_solar_position
 
-    return not metadata.has_place_and_time or photo_solar_position(metadata, params).above_horizon
+    return photo_solar_position(metadata, params).above_horizon if metadata.has_place_and_time else None
 
 
 def _analysis_canvas(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, io.Panorama, bool]:
