@@ -90,7 +90,7 @@ def render_lights(
 def sunny_scene(
     height: int = 256, width: int = 512, *, sun_azimuth_deg: float = 30.0, sun_elevation_deg: float = 40.0,
     sun_over_sky: float = 4.0, overcast: bool = False, building: tuple[float, float, float] | None = None,
-    ground_albedo: tuple[float, float] = (0.1, 0.3), seed: int = 0,
+    ground_albedo: tuple[float, float] = (0.1, 0.3), cloud_cover: float = 0.0, seed: int = 0,
 ) -> tuple[np.ndarray, dict[str, object]]:
     """An outdoor HDR panorama with a known sun: a clear sky (Perez-like gradient brighter
     towards the horizon, plus the circumsolar aureole ``∝ 1 / (θ² + 1°²)`` around the sun),
@@ -98,7 +98,9 @@ def sunny_scene(
     diffuse horizontal irradiance, and a textured Lambertian ground (albedo 0.1–0.3) lit by
     both. ``overcast``: no sun and no aureole, a uniform bright sky. ``building``: (azimuth
     centre, half width, top elevation) in degrees of a dark block in front of the sky (and
-    the sun). Returns ``(image (H, W, 3) float32, truth)`` with the sun's ``direction`` and
+    the sun). ``cloud_cover``: that share of the sky is white cloud (smooth random patches,
+    1.3 × the sky's luminance and at least 1, neutral; none within 6° of the sun, which
+    stays in view). Returns ``(image (H, W, 3) float32, truth)`` with the sun's ``direction`` and
     its visible ``irradiance`` (luminance, Σ L Ω of the disc's pixels)."""
     rng = np.random.default_rng(seed)
     dirs = pixel_to_direction(np.arange(width)[None, :], np.arange(height)[:, None], width, height)
@@ -111,6 +113,12 @@ def sunny_scene(
     sky_rgb = sky[:, :, None] * np.array([0.75, 0.9, 1.2]) if not overcast else sky[:, :, None] * np.array([1.0, 1.0, 1.0])
     omega = row_solid_angles(height, width)[:, None]
     up = el > 0.0
+    if cloud_cover > 0.0:
+        import cv2
+
+        field = cv2.GaussianBlur(rng.normal(size=(height, width)).astype(np.float32), (0, 0), width / 85.0)
+        cloud = up & (field > np.quantile(field[up], 1.0 - cloud_cover)) & (theta > 6.0)
+        sky_rgb = np.where(cloud[:, :, None], np.maximum(sky_rgb @ LUMA_REC709, 1.0)[:, :, None] * 1.3 * np.array([1.0, 1.0, 1.02]), sky_rgb)
     sky_y = sky_rgb @ LUMA_REC709
     diffuse = float(np.sum(sky_y * omega * np.sin(el) * up))
     image = np.where(up[:, :, None], sky_rgb, 0.0)

@@ -63,7 +63,9 @@ def the_sun(scene: np.ndarray, capture: CaptureParams):
 # JPEG q 90, mean / geometric metering): plain 0.11° / 0.46°, near the zenith 0.22° / 0.31°,
 # across the seam 0.13° / 2.37° (the same scene rolled to the seam gives 0.46°: JPEG's 4:2:0
 # chroma blurs the white core's edge differently there), half behind a building 0.17° /
-# 0.93°, at the horizon 0.50° / 0.28°.
+# 0.93°, at the horizon 0.50° / 0.28°, partly cloudy (40 % of the sky white cloud, none
+# within 6° of the sun) 0.13° / 1.84° (under geometric metering the nearest clouds clip
+# together with the aureole and bend its bright edge; 0.03° with a clear sky's sun).
 SUNS = [
     ("plain", {}, MEAN, 1.0), ("plain", {}, GEOMETRIC, 1.0),
     ("near the zenith", {"sun_elevation_deg": 85.0}, MEAN, 1.0), ("near the zenith", {"sun_elevation_deg": 85.0}, GEOMETRIC, 1.0),
@@ -72,6 +74,7 @@ SUNS = [
     ("half behind a building", {"building": (25.0, 10.0, 40.0), "sun_azimuth_deg": 35.0}, GEOMETRIC, 1.5),
     ("at the horizon", {"sun_elevation_deg": 1.0}, MEAN, 1.0),
     ("at the horizon", {"sun_elevation_deg": 1.0}, GEOMETRIC, 1.0),
+    ("partly cloudy", {"cloud_cover": 0.4}, MEAN, 1.0), ("partly cloudy", {"cloud_cover": 0.4}, GEOMETRIC, 2.0),
 ]
 
 
