@@ -30,8 +30,10 @@ direction is compared with the truth's source. Methods:
 (Perez-like, brighter towards the horizon, a known sun) at 4°, 8°, 12° and 20° elevation,
 under mean and geometric metering at 0 and +1 EV.
 
-Prints every case's angle per method and, per method, how many are within 3°. Trials only:
-the package ships ``shipped`` (docs/accuracy.md, "One photo").
+Prints every case's angle per method and the uncertainty the rig states for it
+(``direction_uncertainty_deg``: the blob's equivalent angular radius), and, per method, how
+many are within 3° and how many within that stated uncertainty. Trials only: the package
+ships ``shipped`` (docs/accuracy.md, "One photo").
 """
 
 from __future__ import annotations
@@ -224,7 +226,8 @@ def main() -> int:
     blobs = load_blobs(args.holdout) if args.holdout else None
     methods = args.methods.split(",")
     angles: dict[str, list[float]] = {m: [] for m in methods}
-    print("| scene | capture | " + " | ".join(methods) + " |\n|---|---|" + "---|" * len(methods))
+    stated: list[float] = []
+    print("| scene | capture | " + " | ".join(methods) + " | stated uncertainty |\n|---|---|" + "---|" * (len(methods) + 1))
     for name, key, capture, image, clipped, params in (synthetic_cases() if args.synthetic else corpus_cases(args, blobs)):
         suns = [e.blob for e in recover_clipped(image, clipped, params).estimates if e.kind == "sun"]
         if not suns:
@@ -237,10 +240,13 @@ def main() -> int:
             angle = math.nan if found[method] is None else float(angular_distance_deg(found[method], key))
             angles[method].append(angle)
             cells.append(f"{angle:.1f}°")
-        print(f"| {name} | {capture} | " + " | ".join(cells) + " |")
+        stated.append(suns[0].radius_deg)
+        print(f"| {name} | {capture} | " + " | ".join(cells) + f" | {suns[0].radius_deg:.1f}° |")
     for method in methods:
         values = angles[method]
-        print(f"{method}: {sum(a <= 3.0 for a in values)} of {len(values)} recognised suns within 3°, median {np.nanmedian(values):.2f}°")
+        inside = sum(a <= r for a, r in zip(values, stated, strict=True))
+        print(f"{method}: {sum(a <= 3.0 for a in values)} of {len(values)} recognised suns within 3°, median {np.nanmedian(values):.2f}°; "
+              f"{inside} within the stated uncertainty")
     return 0
 
 

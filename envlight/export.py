@@ -308,9 +308,10 @@ def _panorama(rig: dict[str, Any], params: ExportParams) -> str | None:
 
 def _provenance(light: dict[str, Any]) -> dict[str, Any]:
     """Where a light's energy came from, for an exporter's free-form fields: its
-    ``irradiance_source``, and ``kind`` ("sun") and ``irradiance_range`` when present."""
+    ``irradiance_source``, and ``kind`` ("sun"), ``irradiance_range`` and
+    ``direction_uncertainty_deg`` when present."""
     record = {"irradiance_source": light.get("irradiance_source", "measured")}
-    record.update({key: light[key] for key in ("kind", "irradiance_range") if key in light})
+    record.update({key: light[key] for key in ("kind", "irradiance_range", "direction_uncertainty_deg") if key in light})
     return record
 
 
@@ -330,7 +331,7 @@ def export_gltf(rig: dict[str, Any], params: ExportParams) -> dict[str, Any]:
     direction, so the light's local −Z — where a glTF light shines — is ``−direction``.
     ``color`` = irradiance / max, ``intensity`` in lux = luminance × ``scale``
     (:func:`colour_intensity`); each light's ``extras`` say where its energy came from
-    (``irradiance_source``, ``kind``, ``irradiance_range``: an estimated sun). The ambient SH (radiance, envlight basis and frame, × scale)
+    (``irradiance_source``, ``kind``, ``irradiance_range``, ``direction_uncertainty_deg``: an estimated sun). The ambient SH (radiance, envlight basis and frame, × scale)
     rides in ``scenes[0].extras.envlight``: glTF has no ratified SH light.
     """
     method = params.intensity or "photometric"

@@ -68,6 +68,8 @@ def light_to_dict(light: Light, *, scale_u: float = 1.0, scale_v: float = 1.0) -
         record["kind"] = light.kind
     if light.irradiance_range is not None:
         record["irradiance_range"] = [None if v is None else round_sig(v) for v in light.irradiance_range]
+    if light.direction_uncertainty_deg is not None:
+        record["direction_uncertainty_deg"] = round_sig(light.direction_uncertainty_deg, 3)
     if light.cues is not None:
         record["cues"] = {name: round_sig(value, 4) for name, value in light.cues.items()}
     if light.cct.reason is not None:

@@ -364,13 +364,15 @@ def _label(lights: list[Any], index: int) -> dict[str, Any]:
 def _predicted_direction(sun: Any, position: SolarPosition, heading: float | None, match: str) -> dict[str, Any]:
     """The sun light's direction set to the solar position: its apparent elevation, and the
     azimuth ``φ = A − H`` (wrapped to [-180, 180)) — the light's own azimuth when it was
-    matched by elevation (the heading was estimated from it)."""
+    matched by elevation (the heading was estimated from it); the image's placement
+    uncertainty dropped."""
     if match == "elevation" or heading is None:
         direction = azimuth_elevation_to_direction(math.radians(sun.azimuth_deg), math.radians(position.elevation_deg))
     else:
         direction = panorama_direction(position, heading)
     a, e = direction_to_azimuth_elevation(direction)
-    return {"direction": tuple(float(c) for c in direction), "azimuth_deg": float(np.degrees(a)), "elevation_deg": float(np.degrees(e))}
+    return {"direction": tuple(float(c) for c in direction), "azimuth_deg": float(np.degrees(a)), "elevation_deg": float(np.degrees(e)),
+            "direction_uncertainty_deg": None}  # the image's placement no longer holds
 
 
 def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarray | None, position: SolarPosition,
@@ -450,6 +452,8 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
             record["pixel"] = [round_sig(float(u), 6), round_sig(float(v), 6)]
             record["irradiance"] = [round_sig(c) for c in light.irradiance]
             record["irradiance_source"] = sun.record.get("irradiance_source", "measured")
+            if getattr(light, "direction_uncertainty_deg", None) is None:
+                record.pop("direction_uncertainty_deg", None)  # the direction is the solar position's
             if "irradiance_measured" in sun.record:
                 record["irradiance_measured"] = sun.record["irradiance_measured"]
             if "nearest_light_angle_deg" in sun.record:

@@ -325,7 +325,8 @@ def test_exports_carry_the_estimated_sun() -> None:
     lights = export_gltf(document, ExportParams())["extensions"]["KHR_lights_punctual"]["lights"]
     key = max(lights, key=lambda light: light["intensity"])
     (sun,) = [light for light in document["lights"] if light.get("kind") == "sun"]
-    assert key["extras"] == {"irradiance_source": "estimated", "kind": "sun", "irradiance_range": sun["irradiance_range"]}
+    assert key["extras"] == {"irradiance_source": "estimated", "kind": "sun", "irradiance_range": sun["irradiance_range"],
+                             "direction_uncertainty_deg": sun["direction_uncertainty_deg"]}
     assert key["intensity"] == pytest.approx(float(np.dot(sun["irradiance"], LUMA_REC709)), rel=1e-6)
 
 
@@ -727,3 +728,39 @@ def test_a_sun_below_the_horizon_by_place_and_time_is_no_sun_in_the_photo() -> N
         lights = detect_panorama(panorama, job, metadata)[2]["lights"]
         assert any(light.get("kind") == "sun" for light in lights) == (kind == "sun")
         assert any(light.get("irradiance_source") in ("estimated", "sky-model") for light in lights)
+
+
+@pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
+def test_a_recognised_sun_states_how_well_its_direction_is_known(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
+    """The sun light's ``direction_uncertainty_deg`` is its blob's equivalent radius, and the
+    true sun lies within it; no other light states one."""
+    scene, truth = sunny_scene(**scene_args)
+    sun, photo = the_sun(scene, capture)
+    document = detect_panorama(io.Panorama.from_array(photo, kind="ldr", path="<sunny>"), DetectJob(images=False, read_metadata=False))[2]
+    (key,) = [light for light in document["lights"] if light.get("kind") == "sun"]
+    assert key["direction_uncertainty_deg"] == pytest.approx(max(sun.blob.radius_deg, key["angular_radius_deg"]), rel=1e-2)
+    assert float(angular_distance_deg(np.asarray(key["direction"]), truth["direction"])) <= key["direction_uncertainty_deg"]
+    assert all("direction_uncertainty_deg" not in light for light in document["lights"] if light.get("kind") != "sun")
+
+
+def test_a_sun_moved_to_the_solar_position_drops_the_images_uncertainty() -> None:
+    """With place, time and heading and ``SunParams(direction="predicted")`` the sun light
+    takes the solar position: the image's placement uncertainty no longer applies; with the
+    default (the image's direction) it stays."""
+    from datetime import datetime, timezone
+
+    from envlight.metadata import PhotoMetadata
+    from envlight.sun import SunParams
+
+    scene, _ = sunny_scene()
+    photo, _ = photo_of(scene, MEAN)
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
+    # Utrecht at 08:00 UTC at midsummer: the sun 40° up, as in the scene (matched by elevation)
+    metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=datetime(2023, 6, 21, 8, 0, tzinfo=timezone.utc))
+    for direction, stated in (("detected", True), ("predicted", False)):
+        job = DetectJob(images=False, read_metadata=False, sun=SunParams(direction=direction))
+        document = detect_panorama(panorama, job, metadata)[2]
+        status = document["sun"]["status"] if "sun" in document else document["metadata"]["sun"]
+        assert status == "found", status
+        (key,) = [light for light in document["lights"] if light.get("kind") == "sun"]
+        assert ("direction_uncertainty_deg" in key) == stated, direction
