@@ -51,6 +51,9 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from scenes import resampled  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.draw import display_image  # noqa: E402
@@ -122,9 +125,6 @@ def envlight_command() -> list[str]:
 
 
 def upscaled(width: int) -> np.ndarray:
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    from scenes import resampled
-
     return resampled(io.read_panorama(ROOT / "fixtures" / "corpus" / "sunrise.exr").pixels, width)
 
 
@@ -291,9 +291,7 @@ def part_decode(folder: Path, widths: tuple[int, ...] = (8192, 5760)) -> list[st
     """The reduced decode against the full one on the corpus as simulated phone photos
     (benchmarks/accuracy.py's ``phone_codes``, JPEG q90): the default job with and without
     ``fast_decode``, in process, each rig scored against the scene's HDR."""
-    sys.path.insert(0, str(ROOT / "benchmarks"))
     from accuracy import CORPUS, JPEG_QUALITY, SCENES, phone_codes, score
-    from scenes import resampled
 
     from envlight.evaluate import prepare_truth
     from envlight.jobs import DetectJob, detect_file

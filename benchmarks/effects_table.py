@@ -29,6 +29,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from scenes import resampled  # noqa: E402
+
 from envlight import io  # noqa: E402
 from envlight.effects import EffectsParams, apply_effects  # noqa: E402
 from envlight.evaluate import EvalParams, prepare_truth, score_rig  # noqa: E402
@@ -114,10 +116,8 @@ def main() -> None:
     print("|---|---|---|---|")
     import dataclasses
 
-    import cv2
-
     _, courtyard, courtyard_full, _, _, _ = scenes[1]
-    big = cv2.resize(courtyard.pixels, (2048, 1024), interpolation=cv2.INTER_LINEAR)  # the default analysis width
+    big = resampled(courtyard.pixels, 2048)  # the default analysis width
     _, _, big_full = detect_panorama(dataclasses.replace(courtyard, pixels=big), DetectJob(rig="full", images=False, read_metadata=False))
     times = []
     for _ in range(3):

@@ -62,6 +62,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from scenes import resampled  # noqa: E402
 
 from envlight import hdr, io  # noqa: E402
 from envlight.detect import HDR_GROW  # noqa: E402
@@ -446,7 +449,7 @@ def timing(sizes: list[int], repeat: int) -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     source = io.read_panorama(ROOT / "fixtures" / "corpus" / "courtyard.exr").pixels
     for width in sizes:
-        big = cv2.resize(source, (width, width // 2), interpolation=cv2.INTER_LINEAR)
+        big = resampled(source, width)
         frames, times = hdr.simulate_bracket(big, BRACKETS["-8..+2"], scale=1.0)
         del big
         response = hdr.srgb_response().astype(np.float32).reshape(256, 1, 3)

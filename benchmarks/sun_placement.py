@@ -32,7 +32,8 @@ under mean and geometric metering at 0 and +1 EV.
 
 Prints every case's angle per method and the uncertainty the rig states for it
 (``direction_uncertainty_deg``: the blob's equivalent angular radius), and, per method, how
-many are within 3° and how many within that stated uncertainty. Trials only: the package
+many are within 3° and how many within that stated uncertainty, with the angle's median and
+90th-percentile share of it. Trials only: the package
 ships ``shipped`` (docs/accuracy.md, "One photo").
 """
 
@@ -231,7 +232,7 @@ def main() -> int:
     for name, key, capture, image, clipped, params in (synthetic_cases() if args.synthetic else corpus_cases(args, blobs)):
         suns = [e.blob for e in recover_clipped(image, clipped, params).estimates if e.kind == "sun"]
         if not suns:
-            print(f"| {name} | {capture} | " + " | ".join("no sun" for _ in methods) + " |")
+            print(f"| {name} | {capture} | " + " | ".join("no sun" for _ in methods) + " | |")
             continue
         small, small_clipped, _ = at_work_width(image, clipped, None, params.work_width)
         found = {method: place(method, small, small_clipped, suns[0]) for method in methods}
@@ -244,9 +245,10 @@ def main() -> int:
         print(f"| {name} | {capture} | " + " | ".join(cells) + f" | {suns[0].radius_deg:.1f}° |")
     for method in methods:
         values = angles[method]
-        inside = sum(a <= r for a, r in zip(values, stated, strict=True))
+        ratio = np.asarray(values) / np.asarray(stated)
         print(f"{method}: {sum(a <= 3.0 for a in values)} of {len(values)} recognised suns within 3°, median {np.nanmedian(values):.2f}°; "
-              f"{inside} within the stated uncertainty")
+              f"{int(np.sum(ratio <= 1.0))} within the stated uncertainty, the angle a median {np.nanmedian(ratio):.2f} of it "
+              f"({np.nanpercentile(ratio, 90):.2f} at the 90th percentile)")
     return 0
 
 

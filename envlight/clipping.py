@@ -143,8 +143,8 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     light's energy times its range's factor), the dominant estimate's ``cues`` (its gain among them, and
     a sun's ``prior_gain``, ``clear_sky_gain`` and ``ground_gain`` when they were combined) and
     ``kind`` "sun" for a recognised sun's light, with ``direction_uncertainty_deg`` its
-    blob's equivalent angular radius (at least the light's own: the sun is inside the clipped
-    region it was placed in); a light with clipped pixels that no estimate
+    blob's equivalent angular radius (the sun is inside the clipped region it was placed in);
+    a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
     ``luma``: ``(H, W)`` luminance of the image before and after the estimate."""
 
@@ -181,5 +181,5 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         sun = estimate.kind == "sun"
         out.append(replace(light, irradiance_source="estimated", kind="sun" if sun else light.kind,
                            irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | estimate.sky_gains,
-                           direction_uncertainty_deg=max(estimate.blob.radius_deg, light.angular_radius_deg) if sun else None))
+                           direction_uncertainty_deg=estimate.blob.radius_deg if sun else None))
     return out

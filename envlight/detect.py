@@ -186,9 +186,9 @@ class Light:
     #: for a clipped light no cue estimated, ``(low, None)``: a lower bound only.
     irradiance_range: tuple[float, float | None] | None = None
     cues: dict[str, float] | None = None
-    #: For a sun recognised in an LDR photo: the angular radius (degrees) of the clipped
-    #: region its direction was placed in — the sun lies inside it, so the direction is
-    #: known to about this (docs/detect.md, "Clipped lights"); None otherwise.
+    #: For a sun recognised in an LDR photo: the equivalent angular radius (degrees) of the
+    #: clipped region its direction was placed in — the sun is in that region, so the
+    #: direction is known to about this (docs/detect.md, "Clipped lights"); None otherwise.
     direction_uncertainty_deg: float | None = None
 
     @property

@@ -349,13 +349,14 @@ def _match_elevation(lights: list[Any], position: SolarPosition, params: SunPara
 
 def _label(lights: list[Any], index: int) -> dict[str, Any]:
     """One sun: any other light recognised as the sun in the image (``kind == "sun"``) is
-    given up for ``lights[index]`` (its ``kind`` cleared in ``lights``, in place), the
+    given up for ``lights[index]`` (its ``kind`` and ``direction_uncertainty_deg`` cleared in
+    ``lights``, in place), the
     disagreement kept in the record (``image_sun``: the last such light, its angle to the sun)."""
     sun = lights[index]
     found: dict[str, Any] = {"light_index": index, "detected_direction": [round_sig(c) for c in sun.direction]}
     for j, other in enumerate(lights):
         if j != index and getattr(other, "kind", None) == "sun":
-            lights[j] = replace(other, kind=None)
+            lights[j] = replace(other, kind=None, direction_uncertainty_deg=None)  # no longer a sun
             angle = float(angular_distance_deg(np.asarray(other.direction), np.asarray(sun.direction)))
             found["image_sun"] = {"light_index": j, "angle_deg": round_sig(angle, 4)}
     return found
@@ -364,15 +365,18 @@ def _label(lights: list[Any], index: int) -> dict[str, Any]:
 def _predicted_direction(sun: Any, position: SolarPosition, heading: float | None, match: str) -> dict[str, Any]:
     """The sun light's direction set to the solar position: its apparent elevation, and the
     azimuth ``φ = A − H`` (wrapped to [-180, 180)) — the light's own azimuth when it was
-    matched by elevation (the heading was estimated from it); the image's placement
-    uncertainty dropped."""
-    if match == "elevation" or heading is None:
+    matched by elevation (the heading was estimated from it; the image's placement
+    uncertainty, ``direction_uncertainty_deg``, kept: it bounds that azimuth), else the
+    solar position's, the image's uncertainty dropped."""
+    if match == "elevation" or heading is None:  # the azimuth, and so the heading, stay the image's
         direction = azimuth_elevation_to_direction(math.radians(sun.azimuth_deg), math.radians(position.elevation_deg))
+        uncertainty = getattr(sun, "direction_uncertainty_deg", None)
     else:
         direction = panorama_direction(position, heading)
+        uncertainty = None  # the solar position: the image's placement no longer holds
     a, e = direction_to_azimuth_elevation(direction)
     return {"direction": tuple(float(c) for c in direction), "azimuth_deg": float(np.degrees(a)), "elevation_deg": float(np.degrees(e)),
-            "direction_uncertainty_deg": None}  # the image's placement no longer holds
+            "direction_uncertainty_deg": uncertainty}
 
 
 def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarray | None, position: SolarPosition,
@@ -443,6 +447,7 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
     for i, (record, light) in enumerate(zip(lights, sun.lights, strict=True)):
         if i != sun.sun_index and getattr(light, "kind", None) is None:
             record.pop("kind", None)  # the sun step gave the image's sun up for the predicted one
+            record.pop("direction_uncertainty_deg", None)
         if i == sun.sun_index:
             record["kind"] = "sun"
             record["direction"] = [round_sig(c) for c in light.direction]

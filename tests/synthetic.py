@@ -98,9 +98,9 @@ def sunny_scene(
     diffuse horizontal irradiance, and a textured Lambertian ground (albedo 0.1–0.3) lit by
     both. ``overcast``: no sun and no aureole, a uniform bright sky. ``building``: (azimuth
     centre, half width, top elevation) in degrees of a dark block in front of the sky (and
-    the sun). ``cloud_cover``: that share of the sky is white cloud (smooth random patches,
-    1.3 × the sky's luminance and at least 1, neutral; none within 6° of the sun, which
-    stays in view). Returns ``(image (H, W, 3) float32, truth)`` with the sun's ``direction`` and
+    the sun). ``cloud_cover``: that share of the sky is white cloud (smooth random patches of
+    luminance 1.3 × max(the sky's, 1), neutral; none within 6° of the sun, which stays in
+    view). Returns ``(image (H, W, 3) float32, truth)`` with the sun's ``direction`` and
     its visible ``irradiance`` (luminance, Σ L Ω of the disc's pixels)."""
     rng = np.random.default_rng(seed)
     dirs = pixel_to_direction(np.arange(width)[None, :], np.arange(height)[:, None], width, height)

@@ -11,9 +11,10 @@ import numpy as np
 import OpenEXR
 import pytest
 from conftest import CORPUS
-from synthetic import SyntheticLight, render_lights
+from synthetic import SyntheticLight, render_lights, sunny_scene
 
 from envlight import io
+from envlight.capture import CaptureParams, photograph
 from envlight.errors import ImageShapeError, InputError
 from tests.clitools import run_cli as _run
 
@@ -393,14 +394,26 @@ def test_every_irradiance_source_follows_the_schema(tmp_path, capsys):
     lamp, _ = render_lights([SyntheticLight(40.0, 30.0, 3.0, 3000.0, 50.0)], 128, 256, background=room)
     io.write_image(tmp_path / "room.png", np.round(np.clip(lamp, 0, 1) ** (1 / 2.2) * 255).astype(np.uint8))
     io.write_exr(tmp_path / "scene.exr", _scene())
-    seen = set()
-    for out_dir, (name, options) in enumerate((("room.png", []), ("room.png", ["--recover", "clip-gain"]), ("scene.exr", []))):
+    # and a sunny photo: an estimated sun, with its kind and its direction's uncertainty
+    io.write_image(tmp_path / "sunny.jpg", photograph(sunny_scene()[0], CaptureParams("mean")), quality=90)
+    seen, fields, uncertain_others = set(), set(), []
+    cases = (("room.png", []), ("room.png", ["--recover", "clip-gain"]), ("scene.exr", []), ("sunny.jpg", []), ("sunny.jpg", ["--rig", "full"]))
+    for out_dir, (name, options) in enumerate(cases):
         code, out, err = _run(["-q", "detect", str(tmp_path / name), "-o", str(tmp_path / f"o{out_dir}"), "--no-metadata", "--json", "-", *options], capsys)
         assert code == 0, err
         document = json.loads(out)
         jsonschema.validate(document, schema)
         seen |= {light["irradiance_source"] for light in document["lights"]}
+        fields |= {key for light in document["lights"] for key in light}
+        uncertain_others += [light for light in document["lights"] if light.get("kind") != "sun" and "direction_uncertainty_deg" in light]
     assert {"estimated", "clip-prior", "fitted"} <= seen, seen
+    assert {"kind", "irradiance_range", "cues", "direction_uncertainty_deg"} <= fields, fields
+    assert not uncertain_others  # the room's estimated lamp states none: only a sun placed in a glow does
+    broken = json.loads(out)
+    (sun,) = [light for light in broken["lights"] if light.get("kind") == "sun"]
+    sun["direction_uncertainty_deg"] = -1.0
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(broken, schema)
 
 
 def test_overlay_circles_each_light_at_its_scaled_position():

@@ -733,34 +733,51 @@ def test_a_sun_below_the_horizon_by_place_and_time_is_no_sun_in_the_photo() -> N
 @pytest.mark.parametrize("label, scene_args, capture, tolerance_deg", SUNS, ids=[f"{s[0]}-{s[2].metering}" for s in SUNS])
 def test_a_recognised_sun_states_how_well_its_direction_is_known(label: str, scene_args: dict, capture: CaptureParams, tolerance_deg: float) -> None:
     """The sun light's ``direction_uncertainty_deg`` is its blob's equivalent radius, and the
-    true sun lies within it; no other light states one."""
+    true sun lies within it."""
     scene, truth = sunny_scene(**scene_args)
     sun, photo = the_sun(scene, capture)
     document = detect_panorama(io.Panorama.from_array(photo, kind="ldr", path="<sunny>"), DetectJob(images=False, read_metadata=False))[2]
     (key,) = [light for light in document["lights"] if light.get("kind") == "sun"]
-    assert key["direction_uncertainty_deg"] == pytest.approx(max(sun.blob.radius_deg, key["angular_radius_deg"]), rel=1e-2)
+    assert key["direction_uncertainty_deg"] == pytest.approx(sun.blob.radius_deg, rel=1e-2)
     assert float(angular_distance_deg(np.asarray(key["direction"]), truth["direction"])) <= key["direction_uncertainty_deg"]
-    assert all("direction_uncertainty_deg" not in light for light in document["lights"] if light.get("kind") != "sun")
 
 
-def test_a_sun_moved_to_the_solar_position_drops_the_images_uncertainty() -> None:
-    """With place, time and heading and ``SunParams(direction="predicted")`` the sun light
-    takes the solar position: the image's placement uncertainty no longer applies; with the
-    default (the image's direction) it stays."""
+def _sunny_with_a_lamp(lamp_azimuth_deg: float, lamp_elevation_deg: float) -> np.ndarray:
+    """The sunny scene (sun at azimuth 30°, 40° up) photographed under mean metering, with a
+    small clipped lamp (1° radius, radiance 6: too little energy for an estimate of its own)
+    at the given place."""
+    scene, _ = sunny_scene()
+    h, w = scene.shape[:2]
+    lamp = azimuth_elevation_to_direction(math.radians(lamp_azimuth_deg), math.radians(lamp_elevation_deg))
+    scene[pixel_to_direction(np.arange(w)[None, :], np.arange(h)[:, None], w, h) @ np.asarray(lamp) >= math.cos(math.radians(1.0))] = 6.0
+    return photo_of(scene, MEAN)[0]
+
+
+def test_the_sun_step_keeps_the_uncertainty_only_where_the_image_still_places_the_sun() -> None:
+    """With place and time (Utrecht, 08:00 UTC at midsummer: the sun 40° up, as in the scene)
+    and the default ``SunParams(direction="predicted")``: without a heading the sun light
+    takes the solar elevation but keeps the image's azimuth (the heading is estimated from
+    it), so its uncertainty stays; with the heading that puts the solar position on the
+    image's sun, the light takes that position and drops it; with a heading that puts the
+    sun on a lamp, the image's sun is given up and loses it with its ``kind``."""
     from datetime import datetime, timezone
 
     from envlight.metadata import PhotoMetadata
-    from envlight.sun import SunParams
+    from envlight.solar import solar_position
 
-    scene, _ = sunny_scene()
-    photo, _ = photo_of(scene, MEAN)
+    when = datetime(2023, 6, 21, 8, 0, tzinfo=timezone.utc)
+    position = solar_position(when, 52.09, 5.12)
+    photo = _sunny_with_a_lamp(-120.0, position.elevation_deg)
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
-    # Utrecht at 08:00 UTC at midsummer: the sun 40° up, as in the scene (matched by elevation)
-    metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=datetime(2023, 6, 21, 8, 0, tzinfo=timezone.utc))
-    for direction, stated in (("detected", True), ("predicted", False)):
-        job = DetectJob(images=False, read_metadata=False, sun=SunParams(direction=direction))
+    job = DetectJob(images=False, read_metadata=False)
+    cases = (  # heading, the sun light's azimuth, whether it states an uncertainty
+        (None, 30.0, True), ((position.azimuth_deg - 30.0) % 360.0, 30.0, False), ((position.azimuth_deg + 120.0) % 360.0, -120.0, False))
+    for heading, azimuth, stated in cases:
+        metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=when, heading_deg=heading)
         document = detect_panorama(panorama, job, metadata)[2]
         status = document["sun"]["status"] if "sun" in document else document["metadata"]["sun"]
-        assert status == "found", status
+        assert status == "found", (heading, status)
         (key,) = [light for light in document["lights"] if light.get("kind") == "sun"]
-        assert ("direction_uncertainty_deg" in key) == stated, direction
+        assert abs((key["azimuth_deg"] - azimuth + 180.0) % 360.0 - 180.0) < 3.0, (heading, key["azimuth_deg"])
+        assert ("direction_uncertainty_deg" in key) == stated, heading
+        assert all("direction_uncertainty_deg" not in light for light in document["lights"] if light.get("kind") != "sun"), heading

@@ -132,8 +132,9 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
 
 #: Raised whenever a stage's outputs change for the same input and parameters (2: partial
 #: photo spheres placed in their canvas, a crop not of the image's shape ignored, no sun below
-#: the horizon), so that a manifest written before re-runs every stage.
-STAGE_REVISION = 2
+#: the horizon; 3: a recognised sun's ``direction_uncertainty_deg``), so that a manifest
+#: written before re-runs every stage.
+STAGE_REVISION = 3
 
 
 def _stage_record(limits: InputLimits) -> dict[str, object]:
