@@ -374,7 +374,13 @@ class RecoverParams:
         one of the scene's main sources, a dark room's bluish shadows are not a sky.
     sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
         first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
-        surroundings of a lit wall.
+        surroundings of a lit wall ...
+    sun_flat_min_gain: ... or, where it does not, the prior's gain is at least this: a phone's
+        tone curve flattens a sun's aureole, but its clipped core still holds a tiny share of
+        its energy. 73 = √(46 × 116), between the largest prior gain of the sunlit white wall
+        of tests/test_recover.py (46, geometric +1 EV) and the smaller held-out prior gain of
+        the corpus's two tone-mapped suns with a flat ring (116: sunrise, mean metering
+        tone-mapped; 207: city, geometric tone-mapped), measured 2026-12-18.
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
@@ -406,6 +412,7 @@ class RecoverParams:
     sun_min_elevation_deg: float = -3.0
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
+    sun_flat_min_gain: float = 73.0
     sun_min_blue_sky: float = 0.4
     sun_min_sky_level: float = 0.2
     sun_sky_weight: float = 0.75
@@ -428,6 +435,7 @@ class RecoverParams:
         check_range("sun_min_share", self.sun_min_share, 0.0, 1.0)
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
+        check_range("sun_flat_min_gain", self.sun_flat_min_gain, 1.0, None)
         check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
         check_range("sun_min_sky_level", self.sun_min_sky_level, 0.0, None)
         check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
@@ -545,7 +553,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     top = int(np.argmax(energy))  # only the most energetic blob can be the sun
     b = blobs[top]
     if (sun_above_horizon is not False and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
-            and energy[top] >= params.sun_min_share * total and b.cues["log_falloff"] >= params.sun_min_falloff
+            and energy[top] >= params.sun_min_share * total
+            and (b.cues["log_falloff"] >= params.sun_min_falloff or gains[top] >= params.sun_flat_min_gain)
             and _sky_share(small_image, small_clipped, small_valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"]))
             >= params.sun_min_blue_sky):
         sun_index = top

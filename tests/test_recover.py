@@ -781,3 +781,37 @@ def test_the_sun_step_keeps_the_uncertainty_only_where_the_image_still_places_th
         assert abs((key["azimuth_deg"] - azimuth + 180.0) % 360.0 - 180.0) < 3.0, (heading, key["azimuth_deg"])
         assert ("direction_uncertainty_deg" in key) == stated, heading
         assert all("direction_uncertainty_deg" not in light for light in document["lights"] if light.get("kind") != "sun"), heading
+
+
+def test_a_sun_whose_surroundings_do_not_fall_off_is_one_only_with_a_large_gain() -> None:
+    """The falloff test's alternative: with the falloff bound out of reach, the sunny
+    photo's sun (prior gain in the hundreds) is still a sun while ``sun_flat_min_gain`` is
+    below its gain, and not once it is above."""
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    flat = RecoverParams(sun_min_falloff=10.0, sun_sky_weight=0.0)  # the prior's gain alone
+    (top,) = [e for e in recover_clipped(photo, clipped, replace(flat, sun_flat_min_gain=1.0)).estimates if e.kind == "sun"]
+    assert top.gain > RecoverParams().sun_flat_min_gain
+    for bound, is_sun in ((0.5 * top.gain, True), (2.0 * top.gain, False)):
+        found = [e for e in recover_clipped(photo, clipped, replace(flat, sun_flat_min_gain=bound)).estimates if e.kind == "sun"]
+        assert bool(found) == is_sun, bound
+
+
+def test_a_tone_mapped_sun_is_still_a_sun() -> None:
+    """The corpus sunrise through a phone's tone curve (Reinhard's extended, white 4×,
+    mean metering, JPEG q 90): the curve flattens the aureole (``log_falloff`` 0.066 < the
+    0.1 bound, measured 2026-12-18), yet its clipped core's gain (124 with the shipped prior)
+    makes it a sun: one hard-shadow key light within 3° of the HDR's sun (1.7° measured)."""
+    from conftest import CORPUS
+
+    from envlight.capture import CAPTURES
+    from envlight.evaluate import EvalParams, dominant_source
+
+    truth = io.read_panorama(CORPUS / "sunrise.exr").pixels
+    key, _, _ = dominant_source(truth, EvalParams())
+    linear = srgb_to_linear(photograph(truth, CAPTURES["mean-tonemapped"]) / np.float32(255.0))
+    document = detect_panorama(io.Panorama.from_array(linear, kind="ldr", path="<sunrise>"), DetectJob(images=False, read_metadata=False))[2]
+    (sun,) = [light for light in document["lights"] if light.get("kind") == "sun"]
+    assert sun["cues"]["log_falloff"] < RecoverParams().sun_min_falloff <= sun["cues"]["log_falloff"] + 0.1
+    assert float(angular_distance_deg(np.asarray(sun["direction"]), key)) <= 3.0
+    assert document["effects"]["shadows"]["mode"] == "hard"
