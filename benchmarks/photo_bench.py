@@ -8,7 +8,8 @@ clips at its own pixels: 2048 columns clip finer than 1024), scored against the 
 
 Scenes: the 8 of ``fixtures/corpus`` and the 20 of ``../shared/corpus-train`` (28 real
 HDRs, 1024×512). Each is photographed by :mod:`envlight.capture` under every capture of
-:data:`envlight.capture.CAPTURES` (two meterings × −1/0/+1 EV, and tone-mapped), written as
+:data:`envlight.capture.CAPTURES` (two meterings × −1/0/+1 EV, and tone-mapped; also, by
+name, :data:`envlight.capture.UNSEEN_CAPTURES`, a tone curve nothing was fitted on), written as
 a PNG of the JPEG's codes, read back as ``envlight detect`` reads a file, and its rig scored
 against the HDR with ``envlight eval``'s metric (:func:`envlight.evaluate.score_rig`: diffuse
 irradiance over 1000 normals with the SH evaluated analytically, scale-invariant relative
@@ -63,7 +64,7 @@ from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_p
 from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
-from envlight.capture import CAPTURES, exposure_scale, photograph  # noqa: E402
+from envlight.capture import CAPTURES, UNSEEN_CAPTURES, exposure_scale, photograph  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
 from envlight.detect import DetectParams  # noqa: E402
 from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_rig  # noqa: E402
@@ -116,7 +117,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         recover = dataclasses.replace(recover, **(overrides or {}))  # trials override even what was fitted
         photographed = truth if width is None else resampled(truth, width)
         for capture in captures:
-            params = CAPTURES[capture]
+            params = (CAPTURES | UNSEEN_CAPTURES)[capture]
             path = folder / f"{name}-{capture}.png"
             io.write_image(path, photograph(photographed, params))
             photo = io.read_panorama(path)
@@ -230,9 +231,9 @@ def main() -> None:
     names = [s for s in args.scenes.split(",") if s] or list(scene_paths())
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
-    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(captures) - set(CAPTURES))
+    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(captures) - set(CAPTURES) - set(UNSEEN_CAPTURES))
     if unknown:
-        parser.error(f"unknown --methods/--captures {', '.join(unknown)}: methods are {', '.join(METHODS)}; captures {', '.join(CAPTURES)}")
+        parser.error(f"unknown --methods/--captures {', '.join(unknown)}: methods are {', '.join(METHODS)}; captures {', '.join(CAPTURES | UNSEEN_CAPTURES)}")
     with tempfile.TemporaryDirectory() as tmp:
         defaults = RecoverParams()  # each value in its field's type (max_blobs=16 an int)
         overrides = {key: type(getattr(defaults, key))(value) for key, value in (item.split("=") for item in args.set if item)}

@@ -9,7 +9,9 @@ The one model of a phone capture that envlight's benchmarks and tests use (docs/
    ``2^ev`` (exposure compensation);
 2. **tone curve** (optional): Reinhard's extended global operator with a white point
    ``white`` (Reinhard et al. 2002, eq. 4), applied per channel, so that radiances up to
-   ``white`` × the clip point survive, compressed, as phones' HDR modes do;
+   ``white`` × the clip point survive, compressed, as phones' HDR modes do; or a filmic
+   S-curve (Narkowicz's fit of the ACES curve), a different look that nothing fitted in
+   envlight has seen (:data:`UNSEEN_CAPTURES`);
 3. **clip** at 1, sRGB encoding (IEC 61966-2-1), 8-bit rounding;
 4. **JPEG** at ``jpeg_quality`` (in memory, OpenCV's libjpeg), or none.
 
@@ -27,7 +29,7 @@ from envlight.frame import LUMA_REC709
 from envlight.transfer import linear_to_srgb_8bit
 
 METERINGS = ("mean", "geometric")
-TONES = ("none", "reinhard")
+TONES = ("none", "reinhard", "aces")
 
 #: ε of the geometric mean (relative to the image's arithmetic mean luminance): keeps black
 #: pixels from sending the log mean to −∞.
@@ -40,7 +42,8 @@ class CaptureParams:
 
     metering: one of :data:`METERINGS`. ev: exposure compensation in stops, finite.
     key: the metered luminance's target, > 0. tone: one of :data:`TONES`.
-    white: the tone curve's white point, ≥ 1 (the linear input that maps to code 255).
+    white: the Reinhard curve's white point, ≥ 1 (the linear input that maps to code 255;
+    the ACES curve's is its own, :data:`ACES_WHITE`).
     jpeg_quality: 1–100, or None for no JPEG step.
     """
     metering: str = "mean"
@@ -98,13 +101,35 @@ def reinhard_extended(x: np.ndarray, white: float) -> np.ndarray:
     return x * (1.0 + x / w2) / (1.0 + x)
 
 
+#: Captures outside the family everything fitted in envlight was fitted on (the prior, the
+#: sun test's bounds, the albedo): the same meterings through another tone curve, the ACES
+#: filmic S-curve — for checking how the estimate carries over to a look it never saw.
+UNSEEN_CAPTURES: dict[str, CaptureParams] = {
+    "mean-filmic": CaptureParams("mean", tone="aces"),
+    "geometric-filmic": CaptureParams("geometric", tone="aces"),
+}
+
+#: The linear input :func:`aces_filmic` maps to 1: the root of ``0.08 x² − 0.56 x − 0.14``.
+ACES_WHITE = float((0.56 + np.sqrt(0.56**2 + 4 * 0.08 * 0.14)) / 0.16)
+
+
+def aces_filmic(x: np.ndarray) -> np.ndarray:
+    """Narkowicz's fit of the ACES filmic tone curve (K. Narkowicz 2016, "ACES Filmic Tone
+    Mapping Curve"): ``t(x) = x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)``, a toe and
+    a shoulder, ``t(0.18) ≈ 0.27``, ``t(`` :data:`ACES_WHITE` ``≈ 7.24) = 1``. Domain:
+    ``x`` ≥ 0 (NaN and negatives → 0); range: [0, 1.033), above 1 beyond the white point
+    (the sRGB encoding clips)."""
+    x = np.clip(np.nan_to_num(np.asarray(x, dtype=np.float32), nan=0.0), 0.0, 1e18)
+    return x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14)
+
+
 def photograph(radiance: np.ndarray, params: CaptureParams = CaptureParams()) -> np.ndarray:
     """The 8-bit sRGB photo sphere a phone records of ``radiance`` under ``params``.
 
     Domain: ``(H, W, 3)`` float32 linear radiance (non-finite and negative values count as
     0); range: ``(H, W, 3) uint8`` sRGB codes (RGB order). See the module docstring for the
-    steps; the linear value reaching code 255 is ``1 / k`` (``white / k`` with the tone
-    curve), ``k`` from :func:`exposure_scale`.
+    steps; the linear value reaching code 255 is ``1 / k`` (``white / k`` with the Reinhard
+    curve, ``ACES_WHITE / k`` with the ACES one), ``k`` from :func:`exposure_scale`.
     """
     pixels = np.asarray(radiance, dtype=np.float32)
     if pixels.ndim != 3 or pixels.shape[2] != 3:
@@ -114,6 +139,8 @@ def photograph(radiance: np.ndarray, params: CaptureParams = CaptureParams()) ->
     exposed = pixels * np.float32(scale)
     if params.tone == "reinhard":
         exposed = reinhard_extended(exposed, params.white)
+    elif params.tone == "aces":
+        exposed = aces_filmic(exposed)
     codes = linear_to_srgb_8bit(exposed)
     if params.jpeg_quality is not None:
         codes = jpeg_round_trip(codes, params.jpeg_quality)

@@ -12,7 +12,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from synthetic import textured_background
 
-from envlight.capture import CAPTURES, CaptureParams, exposure_scale, photograph, reinhard_extended
+from envlight.capture import (
+    ACES_WHITE,
+    CAPTURES,
+    UNSEEN_CAPTURES,
+    CaptureParams,
+    aces_filmic,
+    exposure_scale,
+    photograph,
+    reinhard_extended,
+)
 from envlight.detect import luminance
 from envlight.errors import ParameterError
 from envlight.transfer import srgb_to_linear
@@ -63,11 +72,33 @@ def test_tone_curve_keeps_highlights_up_to_its_white_point() -> None:
     assert plain[2, 3].tolist() == [255, 255, 255] and toned[2, 3].max() < 255  # survives, compressed
 
 
+def test_filmic_curve_is_narkowiczs_fit_of_aces() -> None:
+    # reference: t(x) = x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14) (Narkowicz 2016),
+    # evaluated by hand: t(0.18) = 0.086724 / 0.324932 = 0.26690; t(1) = 2.54 / 3.16 = 0.80380
+    x = np.array([0.0, 0.18, 1.0, ACES_WHITE, 100.0], dtype=np.float32)
+    t = aces_filmic(x)
+    np.testing.assert_allclose(t[:3], [0.0, 0.26690, 0.80380], rtol=1e-4)
+    assert t[3] == pytest.approx(1.0, rel=rtol(np.float32))  # its white point maps to 1
+    assert np.all(np.diff(t) > 0) and t[-1] < 2.51 / 2.43  # monotonic, below its asymptote
+    assert aces_filmic(np.array([np.nan, -1.0, np.inf], np.float32))[:2].tolist() == [0.0, 0.0]
+    image = np.full((8, 16, 3), 0.1, np.float32)
+    k = exposure_scale(image, CaptureParams("mean", tone="aces"))
+    image[2, 3], image[2, 5] = 0.5 * ACES_WHITE / k, 2.0 * ACES_WHITE / k  # under and over its white point
+    toned = photograph(image, CaptureParams("mean", tone="aces", jpeg_quality=None))
+    assert toned[2, 3].max() < 255 and toned[2, 5].tolist() == [255, 255, 255]
+
+
+def test_unseen_captures_are_outside_the_fitted_family() -> None:
+    """The captures nothing was fitted on differ from every fitted one (the tone curve)."""
+    assert not set(UNSEEN_CAPTURES) & set(CAPTURES)
+    assert {p.tone for p in UNSEEN_CAPTURES.values()}.isdisjoint({p.tone for p in CAPTURES.values()})
+
+
 @pytest.mark.parametrize("values", list(itertools.product([np.nan, np.inf, -np.inf, -1.0, 0.0, 1.0], repeat=2)))
 def test_nan_photograph_never_crashes(values: tuple[float, float]) -> None:
     image = np.zeros((4, 8, 3), np.float32)
     image[0, 0], image[1, 1] = values
-    for params in CAPTURES.values():
+    for params in (CAPTURES | UNSEEN_CAPTURES).values():
         codes = photograph(image, params)
         assert codes.dtype == np.uint8 and codes.shape == image.shape
         assert np.isfinite(exposure_scale(np.maximum(np.nan_to_num(image, posinf=0.0), 0.0), params))
@@ -78,7 +109,7 @@ def test_black_image_is_exposed_by_one() -> None:
     assert photograph(np.zeros((4, 8, 3), np.float32)).max() <= 1  # JPEG may ring by a code
 
 
-@pytest.mark.parametrize("bad", [{"metering": "median"}, {"ev": float("nan")}, {"tone": "aces"}, {"white": 0.5}, {"jpeg_quality": 0}, {"key": 0.0}])
+@pytest.mark.parametrize("bad", [{"metering": "median"}, {"ev": float("nan")}, {"tone": "filmic"}, {"white": 0.5}, {"jpeg_quality": 0}, {"key": 0.0}])
 def test_bad_parameters_name_themselves(bad: dict[str, object]) -> None:
     with pytest.raises(ParameterError, match=next(iter(bad))):
         CaptureParams(**bad)  # type: ignore[arg-type]
