@@ -4,7 +4,8 @@ The one model of a phone capture that envlight's benchmarks and tests use (docs/
 "One photo"). A capture is
 
 1. **auto-exposure**: the scene's luminance ``Y`` (Rec. 709) is metered over the image's
-   pixels — by the arithmetic mean or the geometric mean ``exp(mean(log(Y + ε)))`` — and
+   pixels — by the arithmetic mean or the geometric mean ``exp(mean(log(Y + ε)))`` (or,
+   outside the fitted family, the median) — and
    the radiance scaled so that the metered value becomes ``key`` (0.18, mid-grey), then by
    ``2^ev`` (exposure compensation);
 2. **tone curve** (optional): Reinhard's extended global operator with a white point
@@ -28,7 +29,7 @@ from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import LUMA_REC709
 from envlight.transfer import linear_to_srgb_8bit
 
-METERINGS = ("mean", "geometric")
+METERINGS = ("mean", "geometric", "median")
 TONES = ("none", "reinhard", "aces")
 
 #: ε of the geometric mean (relative to the image's arithmetic mean luminance): keeps black
@@ -79,15 +80,21 @@ CAPTURES: dict[str, CaptureParams] = {
 
 def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()) -> float:
     """The factor ``k`` by which a capture scales linear radiance before its tone curve:
-    ``k = 2^ev · key / M(Y)``, ``M`` the arithmetic or geometric pixel mean of the Rec. 709
-    luminance. Domain: ``(H, W, 3)`` finite radiance ≥ 0; range: ``k`` > 0, finite (1 for a
-    black image)."""
+    ``k = 2^ev · key / M(Y)``, ``M`` the arithmetic or geometric pixel mean or the pixel
+    median of the Rec. 709 luminance (the median, where it is 0 — more than half the pixels
+    black —, the arithmetic mean). Domain: ``(H, W, 3)`` finite radiance ≥ 0; range: ``k`` >
+    0, finite (1 for a black image)."""
 
     luma = (np.asarray(radiance, dtype=np.float32) @ LUMA_REC709.astype(np.float32)).astype(np.float64)
     mean = float(np.mean(luma)) if luma.size else 0.0
     if not (np.isfinite(mean) and mean > 0.0):
         return 1.0
-    metered = mean if params.metering == "mean" else float(np.exp(np.mean(np.log(luma + GEOMETRIC_EPSILON * mean))))
+    if params.metering == "geometric":
+        metered = float(np.exp(np.mean(np.log(luma + GEOMETRIC_EPSILON * mean))))
+    elif params.metering == "median" and float(np.median(luma)) > 0.0:
+        metered = float(np.median(luma))
+    else:
+        metered = mean
     return float(2.0**params.ev * params.key / metered)
 
 
@@ -103,10 +110,12 @@ def reinhard_extended(x: np.ndarray, white: float) -> np.ndarray:
 
 #: Captures outside the family everything fitted in envlight was fitted on (the prior, the
 #: sun test's bounds, the albedo): the same meterings through another tone curve, the ACES
-#: filmic S-curve — for checking how the estimate carries over to a look it never saw.
+#: filmic S-curve, and a third metering, the median — for checking how the estimate carries
+#: over to a capture it never saw.
 UNSEEN_CAPTURES: dict[str, CaptureParams] = {
     "mean-filmic": CaptureParams("mean", tone="aces"),
     "geometric-filmic": CaptureParams("geometric", tone="aces"),
+    "median": CaptureParams("median"),
 }
 
 #: The linear input :func:`aces_filmic` maps to 1: the root of ``0.08 x² − 0.56 x − 0.14``.

@@ -89,9 +89,22 @@ def test_filmic_curve_is_narkowiczs_fit_of_aces() -> None:
 
 
 def test_unseen_captures_are_outside_the_fitted_family() -> None:
-    """The captures nothing was fitted on differ from every fitted one (the tone curve)."""
+    """The captures nothing was fitted on differ from every fitted one (a tone curve or a
+    metering of their own)."""
     assert not set(UNSEEN_CAPTURES) & set(CAPTURES)
-    assert {p.tone for p in UNSEEN_CAPTURES.values()}.isdisjoint({p.tone for p in CAPTURES.values()})
+    tones, meterings = {p.tone for p in CAPTURES.values()}, {p.metering for p in CAPTURES.values()}
+    assert all(p.tone not in tones or p.metering not in meterings for p in UNSEEN_CAPTURES.values())
+
+
+def test_median_metering_puts_the_median_at_the_key() -> None:
+    # three quarters of the pixels at 0.1 and a quarter at 10: median 0.1 → k = 1.8, where
+    # the mean (2.575) gives 0.0699; more than half black: the mean's
+    image = np.full((4, 8, 3), 0.1, np.float32)
+    image[:1] = 10.0
+    assert exposure_scale(image, CaptureParams("median")) == pytest.approx(1.8, rel=rtol(np.float32))
+    assert exposure_scale(image, CaptureParams("mean")) == pytest.approx(0.18 / 2.575, rel=rtol(np.float32))
+    image[:3] = 0.0
+    assert exposure_scale(image, CaptureParams("median")) == pytest.approx(exposure_scale(image, CaptureParams("mean")))
 
 
 @pytest.mark.parametrize("values", list(itertools.product([np.nan, np.inf, -np.inf, -1.0, 0.0, 1.0], repeat=2)))
@@ -109,7 +122,7 @@ def test_black_image_is_exposed_by_one() -> None:
     assert photograph(np.zeros((4, 8, 3), np.float32)).max() <= 1  # JPEG may ring by a code
 
 
-@pytest.mark.parametrize("bad", [{"metering": "median"}, {"ev": float("nan")}, {"tone": "filmic"}, {"white": 0.5}, {"jpeg_quality": 0}, {"key": 0.0}])
+@pytest.mark.parametrize("bad", [{"metering": "spot"}, {"ev": float("nan")}, {"tone": "filmic"}, {"white": 0.5}, {"jpeg_quality": 0}, {"key": 0.0}])
 def test_bad_parameters_name_themselves(bad: dict[str, object]) -> None:
     with pytest.raises(ParameterError, match=next(iter(bad))):
         CaptureParams(**bad)  # type: ignore[arg-type]
