@@ -9,7 +9,7 @@ clips at its own pixels: 2048 columns clip finer than 1024), scored against the 
 Scenes: the 8 of ``fixtures/corpus`` and the 20 of ``../shared/corpus-train`` (28 real
 HDRs, 1024×512). Each is photographed by :mod:`envlight.capture` under every capture of
 :data:`envlight.capture.CAPTURES` (two meterings × −1/0/+1 EV, and tone-mapped; also, by
-name, :data:`envlight.capture.UNSEEN_CAPTURES`, a tone curve nothing was fitted on), written as
+name, :data:`envlight.capture.UNSEEN_CAPTURES`, captures nothing was fitted on), written as
 a PNG of the JPEG's codes, read back as ``envlight detect`` reads a file, and its rig scored
 against the HDR with ``envlight eval``'s metric (:func:`envlight.evaluate.score_rig`: diffuse
 irradiance over 1000 normals with the SH evaluated analytically, scale-invariant relative

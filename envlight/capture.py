@@ -77,12 +77,22 @@ CAPTURES: dict[str, CaptureParams] = {
     "geometric-tonemapped": CaptureParams("geometric", tone="reinhard"),
 }
 
+#: Captures outside the family everything fitted in envlight was fitted on (the prior, the
+#: sun test's bounds, the albedo): the same meterings through another tone curve, the ACES
+#: filmic S-curve, and a third metering, the median — for checking how the estimate carries
+#: over to a capture it never saw.
+UNSEEN_CAPTURES: dict[str, CaptureParams] = {
+    "mean-filmic": CaptureParams("mean", tone="aces"),
+    "geometric-filmic": CaptureParams("geometric", tone="aces"),
+    "median": CaptureParams("median"),
+}
+
 
 def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()) -> float:
     """The factor ``k`` by which a capture scales linear radiance before its tone curve:
     ``k = 2^ev · key / M(Y)``, ``M`` the arithmetic or geometric pixel mean or the pixel
-    median of the Rec. 709 luminance (the median, where it is 0 — more than half the pixels
-    black —, the arithmetic mean). Domain: ``(H, W, 3)`` finite radiance ≥ 0; range: ``k`` >
+    median of the Rec. 709 luminance (the median, where it is below ``GEOMETRIC_EPSILON`` ×
+    the mean — more than half the pixels black —, the arithmetic mean). Domain: ``(H, W, 3)`` finite radiance ≥ 0; range: ``k`` >
     0, finite (1 for a black image)."""
 
     luma = (np.asarray(radiance, dtype=np.float32) @ LUMA_REC709.astype(np.float32)).astype(np.float64)
@@ -91,7 +101,7 @@ def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()
         return 1.0
     if params.metering == "geometric":
         metered = float(np.exp(np.mean(np.log(luma + GEOMETRIC_EPSILON * mean))))
-    elif params.metering == "median" and float(np.median(luma)) > 0.0:
+    elif params.metering == "median" and float(np.median(luma)) >= GEOMETRIC_EPSILON * mean:
         metered = float(np.median(luma))
     else:
         metered = mean
@@ -107,16 +117,6 @@ def reinhard_extended(x: np.ndarray, white: float) -> np.ndarray:
     w2 = np.float32(white) ** 2
     return x * (1.0 + x / w2) / (1.0 + x)
 
-
-#: Captures outside the family everything fitted in envlight was fitted on (the prior, the
-#: sun test's bounds, the albedo): the same meterings through another tone curve, the ACES
-#: filmic S-curve, and a third metering, the median — for checking how the estimate carries
-#: over to a capture it never saw.
-UNSEEN_CAPTURES: dict[str, CaptureParams] = {
-    "mean-filmic": CaptureParams("mean", tone="aces"),
-    "geometric-filmic": CaptureParams("geometric", tone="aces"),
-    "median": CaptureParams("median"),
-}
 
 #: The linear input :func:`aces_filmic` maps to 1: the root of ``0.08 x² − 0.56 x − 0.14``.
 ACES_WHITE = float((0.56 + np.sqrt(0.56**2 + 4 * 0.08 * 0.14)) / 0.16)

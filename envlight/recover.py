@@ -375,12 +375,19 @@ class RecoverParams:
     sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
         first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
         surroundings of a lit wall ...
-    sun_flat_min_gain: ... or, where it does not, the prior's gain is at least this: a phone's
-        tone curve flattens a sun's aureole, but its clipped core still holds a tiny share of
-        its energy. 73 = √(46 × 116), between the largest prior gain of the sunlit white wall
-        of tests/test_recover.py (46, geometric +1 EV) and the smaller held-out prior gain of
-        the corpus's two tone-mapped suns with a flat ring (116: sunrise, mean metering
-        tone-mapped; 207: city, geometric tone-mapped), measured 2026-12-18.
+    sun_flat_min_gain: ... or, where it does not, the prior's gain is at least this, the blob
+        is compact (radius ≤ ``sun_flat_max_radius_deg``) and its ring bright (``log_ring1`` ≥
+        log ``sun_flat_min_ring``): a phone's tone curve flattens a sun's aureole, but its
+        small clipped core still holds a tiny share of its energy and the sky just outside it
+        stays near the clip. Each bound is the geometric mean of the nearest false and true
+        cases, measured 2026-12-18: the corpus's two tone-mapped suns with a flat ring
+        (sunrise, mean metering tone-mapped; city, geometric tone-mapped) read held-out prior
+        gains 116 and 207, radii 2.4° and 2.0°, rings 0.83 and 0.87; the flat-ringed false
+        suns of tests/test_recover.py's NOT_SUNS — sunlit white walls and a window onto a blue
+        sky — gains 41–46 (the wall) and 112–222 (a smaller wall, the window), radii
+        7.5–26.5°, rings 0.15–0.40: 73 = √(46 × 116), 4.2° = √(2.4 × 7.5), 0.58 = √(0.40 × 0.83).
+    sun_flat_max_radius_deg: see ``sun_flat_min_gain``.
+    sun_flat_min_ring: see ``sun_flat_min_gain``.
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
@@ -413,6 +420,8 @@ class RecoverParams:
     sun_min_share: float = 0.15
     sun_min_falloff: float = 0.1
     sun_flat_min_gain: float = 73.0
+    sun_flat_max_radius_deg: float = 4.2
+    sun_flat_min_ring: float = 0.58
     sun_min_blue_sky: float = 0.4
     sun_min_sky_level: float = 0.2
     sun_sky_weight: float = 0.75
@@ -436,6 +445,8 @@ class RecoverParams:
         check_range("sun_disc_radius_deg", self.sun_disc_radius_deg, 0.0, 90.0, open_low=True)
         check_range("sun_min_falloff", self.sun_min_falloff, None, None)
         check_range("sun_flat_min_gain", self.sun_flat_min_gain, 1.0, None)
+        check_range("sun_flat_max_radius_deg", self.sun_flat_max_radius_deg, 0.0, 180.0)
+        check_range("sun_flat_min_ring", self.sun_flat_min_ring, 0.0, 1.0)
         check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
         check_range("sun_min_sky_level", self.sun_min_sky_level, 0.0, None)
         check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
@@ -554,7 +565,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     b = blobs[top]
     if (sun_above_horizon is not False and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
             and energy[top] >= params.sun_min_share * total
-            and (b.cues["log_falloff"] >= params.sun_min_falloff or gains[top] >= params.sun_flat_min_gain)
+            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gains[top], params))
             and _sky_share(small_image, small_clipped, small_valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"]))
             >= params.sun_min_blue_sky):
         sun_index = top
@@ -580,6 +591,13 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
                                   sky_gains=sun_gains if i == sun_index else {}))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
+
+
+def _flat_sun(blob: Blob, gain: float, params: RecoverParams) -> bool:
+    """The sun test's alternative to a falling-off ring (:class:`RecoverParams`,
+    ``sun_flat_min_gain``): a large prior ``gain``, a compact blob, a bright ring."""
+    return (gain >= params.sun_flat_min_gain and blob.radius_deg <= params.sun_flat_max_radius_deg
+            and math.exp(blob.cues["log_ring1"]) >= params.sun_flat_min_ring)
 
 
 def sun_sky_gains(image: np.ndarray, blob: Blob, measured: float, *, linke_turbidity: float = 3.0, ground_albedo: float = GROUND_ALBEDO,

@@ -81,11 +81,17 @@ def test_filmic_curve_is_narkowiczs_fit_of_aces() -> None:
     assert t[3] == pytest.approx(1.0, rel=rtol(np.float32))  # its white point maps to 1
     assert np.all(np.diff(t) > 0) and t[-1] < 2.51 / 2.43  # monotonic, below its asymptote
     assert aces_filmic(np.array([np.nan, -1.0, np.inf], np.float32))[:2].tolist() == [0.0, 0.0]
+    # through a photo: a pixel between Reinhard's white point (4× the clip point) and ACES's
+    # (7.24×) keeps a code under 255 only with ACES; one past ACES's clips. The median
+    # metering keeps the exposure from moving with the two bright pixels.
     image = np.full((8, 16, 3), 0.1, np.float32)
-    k = exposure_scale(image, CaptureParams("mean", tone="aces"))
-    image[2, 3], image[2, 5] = 0.5 * ACES_WHITE / k, 2.0 * ACES_WHITE / k  # under and over its white point
-    toned = photograph(image, CaptureParams("mean", tone="aces", jpeg_quality=None))
+    params = CaptureParams("median", tone="aces", jpeg_quality=None)
+    k = exposure_scale(image, params)
+    image[2, 3], image[2, 5] = 6.0 / k, 2.0 * ACES_WHITE / k
+    assert exposure_scale(image, params) == k
+    toned = photograph(image, params)
     assert toned[2, 3].max() < 255 and toned[2, 5].tolist() == [255, 255, 255]
+    assert photograph(image, dataclasses.replace(params, tone="reinhard"))[2, 3].tolist() == [255, 255, 255]
 
 
 def test_unseen_captures_are_outside_the_fitted_family() -> None:
@@ -105,6 +111,9 @@ def test_median_metering_puts_the_median_at_the_key() -> None:
     assert exposure_scale(image, CaptureParams("mean")) == pytest.approx(0.18 / 2.575, rel=rtol(np.float32))
     image[:3] = 0.0
     assert exposure_scale(image, CaptureParams("median")) == pytest.approx(exposure_scale(image, CaptureParams("mean")))
+    image[:3] = 1e-30  # more than half the pixels next to black: the mean's, no overflow
+    assert exposure_scale(image, CaptureParams("median")) == pytest.approx(exposure_scale(image, CaptureParams("mean")))
+    assert np.array_equal(photograph(image, CaptureParams("median")), photograph(image, CaptureParams("mean")))
 
 
 @pytest.mark.parametrize("values", list(itertools.product([np.nan, np.inf, -np.inf, -1.0, 0.0, 1.0], repeat=2)))
@@ -129,11 +138,11 @@ def test_bad_parameters_name_themselves(bad: dict[str, object]) -> None:
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.floats(0.01, 100.0), st.sampled_from(sorted(CAPTURES)))
+@given(st.floats(0.01, 100.0), st.sampled_from(sorted(CAPTURES | UNSEEN_CAPTURES)))
 def test_exposure_is_scale_invariant(scale: float, name: str) -> None:
     """Auto-exposure: photographing a scene 100× brighter gives the same photo."""
     image = textured_background(8, 16, level=1.0)
     image[2, 2] = 500.0
-    params = dataclasses.replace(CAPTURES[name], jpeg_quality=None)  # codes at a rounding edge may move by one
+    params = dataclasses.replace((CAPTURES | UNSEEN_CAPTURES)[name], jpeg_quality=None)  # codes at a rounding edge may move by one
     diff = photograph(image * np.float32(scale), params).astype(int) - photograph(image, params)
     assert np.abs(diff).max() <= 1

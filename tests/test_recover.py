@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from synthetic import sunny_scene, textured_background
 
 from envlight import io
-from envlight.capture import CaptureParams, exposure_scale, photograph
+from envlight.capture import CAPTURES, UNSEEN_CAPTURES, CaptureParams, exposure_scale, photograph
 from envlight.clipping import at_clip_level
 from envlight.detect import DetectParams, detect, luminance
 from envlight.effects import apply_effects
@@ -135,18 +135,37 @@ def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
         assert not any(light.get("kind") == "sun" for light in today["lights"])  # before: a clipped blob, no sun
 
 
-def _white_wall(h: int = 256, w: int = 512) -> np.ndarray:
-    """A sunlit white wall (25° wide, from −20° to 25° elevation) in front of a textured scene."""
+def _azimuth_elevation_deg(h: int = 256, w: int = 512) -> tuple[np.ndarray, np.ndarray]:
     d = pixel_to_direction(np.arange(w)[None, :], np.arange(h)[:, None], w, h)
-    az, el = np.degrees(np.arctan2(d[..., 0], -d[..., 2])), np.degrees(np.arcsin(d[..., 1]))
-    wall = (np.abs(az - 60.0) < 25.0) & (el > -20.0) & (el < 25.0)
-    return np.where(wall[:, :, None], np.float32(3.0), textured_background(h, w, level=0.3)).astype(np.float32)
+    return np.degrees(np.arctan2(d[..., 0], -d[..., 2])), np.degrees(np.arcsin(d[..., 1]))
 
 
+def _white_wall(half_width_deg: float = 25.0, low_deg: float = -20.0, top_deg: float = 25.0, level: float = 3.0) -> np.ndarray:
+    """A sunlit white wall (centred at azimuth 60°, ±``half_width_deg``, from ``low_deg`` to
+    ``top_deg`` elevation, radiance ``level``) in front of a textured, bluish scene."""
+    az, el = _azimuth_elevation_deg()
+    wall = (np.abs(az - 60.0) < half_width_deg) & (el > low_deg) & (el < top_deg)
+    return np.where(wall[:, :, None], np.float32(level), textured_background(256, 512, level=0.3)).astype(np.float32)
+
+
+def _window_onto_blue_sky() -> np.ndarray:
+    """A 12° × 15° window onto a bright blue sky in a grey room with a slight blue cast."""
+    az, el = _azimuth_elevation_deg()
+    room = textured_background(256, 512, level=0.3).mean(axis=2, keepdims=True) * np.array([0.9, 1.0, 1.1], np.float32)
+    window = (np.abs(az) < 6.0) & (el > 5.0) & (el < 20.0)
+    return np.where(window[:, :, None], np.array([0.75, 0.9, 1.2], np.float32) * 20.0, room).astype(np.float32)
+
+
+# The walls and the window at a smaller size were false hard-shadow suns through the sun
+# test's flat-ring path before it asked for a compact blob with a bright ring (review of
+# 2026-12-18: gains 110–234 there, ring falloffs 0.03–0.06).
 NOT_SUNS = [
     ("overcast sky", lambda: sunny_scene(overcast=True)[0], [MEAN, GEOMETRIC]),
     ("snow field under an overcast sky", lambda: sunny_scene(overcast=True, ground_albedo=(0.85, 0.95))[0], [MEAN, GEOMETRIC]),
     ("white wall", _white_wall, [MEAN, GEOMETRIC, CaptureParams("mean", ev=1.0), CaptureParams("geometric", ev=1.0)]),
+    ("a smaller white wall", lambda: _white_wall(12.0, -10.0, 12.0), [CaptureParams("geometric", ev=1.0)]),
+    ("a smaller, brighter white wall", lambda: _white_wall(12.0, -10.0, 12.0, level=30.0), [UNSEEN_CAPTURES["geometric-filmic"]]),
+    ("window onto a blue sky", _window_onto_blue_sky, [MEAN, GEOMETRIC, CAPTURES["mean-tonemapped"]]),
 ]
 
 
@@ -246,7 +265,8 @@ def test_bad_parameters_name_themselves() -> None:
     for bad in ({"method": "magic"}, {"max_gain": 0.5}, {"shrink": -1.0}, {"sun_core_deg": 0.0}, {"range_sigmas": math.nan},
                 {"sun_min_blue_sky": 1.5}, {"sun_sky_weight": -0.1}, {"sun_sky_weight": math.nan}, {"sun_linke_turbidity": 0.5},
                 {"sun_ground_albedo": -0.1}, {"sun_ground_albedo": 1.5}, {"sun_ground_albedo": math.nan},
-                {"sun_others_max_gain": 0.5}, {"sun_others_max_gain": math.nan}):
+                {"sun_others_max_gain": 0.5}, {"sun_others_max_gain": math.nan}, {"sun_flat_min_gain": 0.5},
+                {"sun_flat_min_gain": math.inf}, {"sun_flat_max_radius_deg": -1.0}, {"sun_flat_min_ring": 1.5}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             RecoverParams(**bad)  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="recover"):
@@ -797,14 +817,15 @@ def test_a_sun_whose_surroundings_do_not_fall_off_is_one_only_with_a_large_gain(
         assert bool(found) == is_sun, bound
 
 
+@pytest.mark.corpus
 def test_a_tone_mapped_sun_is_still_a_sun() -> None:
     """The corpus sunrise through a phone's tone curve (Reinhard's extended, white 4×,
-    mean metering, JPEG q 90): the curve flattens the aureole (``log_falloff`` 0.066 < the
-    0.1 bound, measured 2026-12-18), yet its clipped core's gain (124 with the shipped prior)
-    makes it a sun: one hard-shadow key light within 3° of the HDR's sun (1.7° measured)."""
+    mean metering, JPEG q 90): the curve flattens the aureole (``log_falloff`` 0.077 < the
+    0.1 bound, measured 2026-12-18 on this path), yet its compact clipped core's gain (110
+    with the shipped prior) and bright ring make it a sun: one hard-shadow key light within
+    3° of the HDR's sun (1.7° measured)."""
     from conftest import CORPUS
 
-    from envlight.capture import CAPTURES
     from envlight.evaluate import EvalParams, dominant_source
 
     truth = io.read_panorama(CORPUS / "sunrise.exr").pixels
