@@ -79,12 +79,14 @@ CAPTURES: dict[str, CaptureParams] = {
 
 #: Captures outside the family everything fitted in envlight was fitted on (the prior, the
 #: sun test's bounds, the albedo): the same meterings through another tone curve, the ACES
-#: filmic S-curve, and a third metering, the median — for checking how the estimate carries
-#: over to a capture it never saw.
+#: filmic S-curve, or through a coarser JPEG (quality 75), and a third metering, the
+#: median — for checking how the estimate carries over to a capture it never saw.
 UNSEEN_CAPTURES: dict[str, CaptureParams] = {
     "mean-filmic": CaptureParams("mean", tone="aces"),
     "geometric-filmic": CaptureParams("geometric", tone="aces"),
     "median": CaptureParams("median"),
+    "mean-q75": CaptureParams("mean", jpeg_quality=75),
+    "geometric-q75": CaptureParams("geometric", jpeg_quality=75),
 }
 
 

@@ -95,11 +95,12 @@ def test_filmic_curve_is_narkowiczs_fit_of_aces() -> None:
 
 
 def test_unseen_captures_are_outside_the_fitted_family() -> None:
-    """The captures nothing was fitted on differ from every fitted one (a tone curve or a
-    metering of their own)."""
+    """The captures nothing was fitted on differ from every fitted one (a tone curve, a
+    metering or a JPEG quality of their own)."""
     assert not set(UNSEEN_CAPTURES) & set(CAPTURES)
-    tones, meterings = {p.tone for p in CAPTURES.values()}, {p.metering for p in CAPTURES.values()}
-    assert all(p.tone not in tones or p.metering not in meterings for p in UNSEEN_CAPTURES.values())
+    seen = {(p.tone, p.metering, p.jpeg_quality) for p in CAPTURES.values()}
+    tones, meterings, qualities = (set(values) for values in zip(*seen, strict=True))
+    assert all(p.tone not in tones or p.metering not in meterings or p.jpeg_quality not in qualities for p in UNSEEN_CAPTURES.values())
 
 
 def test_median_metering_puts_the_median_at_the_key() -> None:
