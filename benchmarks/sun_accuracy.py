@@ -45,7 +45,6 @@ from envlight.frame import (  # noqa: E402
 )
 from envlight.jobs import DetectJob, detect_file  # noqa: E402
 from envlight.solar import sky_horizontal_irradiance, solar_position  # noqa: E402
-from envlight.sun import SunParams  # noqa: E402
 
 SCENES = {"city": "morning", "sunrise": "morning", "sunset": "evening"}
 PLACE = (48.8566, 2.3522, 35.0)  # Paris: lat, lon, altitude (m)
@@ -123,8 +122,7 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
         from photo_bench import held_out_recover
 
         recover = held_out_recover(blobs, name)
-        sun = None if recover is None else SunParams(ground_albedo=recover.sun_ground_albedo)  # the ground's albedo held out too
-        with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover, sun=sun)).document
+        with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover)).document  # the sun step takes recover's (held-out) albedo
         without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False, recover=recover)).document
         suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
         e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)

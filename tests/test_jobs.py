@@ -211,3 +211,15 @@ def test_ldr_codes_reads_a_16_bit_image_once_to_the_codes_its_decode_gives(tmp_p
     cv2.imwrite(str(eight), codes[:, :, ::-1])
     assert np.array_equal(ldr_codes(str(eight), InputLimits())[0], codes)
     assert ldr_codes(str(tmp_path / "x.exr"), InputLimits()) is None
+
+
+def test_the_sun_step_takes_the_estimates_ground_albedo() -> None:
+    """One albedo for the image's sun estimate and the sun step's ground bound: without sun
+    parameters of its own a job's sun step takes ``recover``'s; given, they win."""
+    from envlight.jobs import DetectJob
+    from envlight.recover import RecoverParams
+    from envlight.sun import SunParams
+
+    assert DetectJob().sun_params() == SunParams()
+    assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2)).sun_params().ground_albedo == 0.2
+    assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2), sun=SunParams(ground_albedo=0.3)).sun_params().ground_albedo == 0.3

@@ -62,6 +62,15 @@ class DetectJob:
     #: the ``--quality`` preset this job was built from (:data:`QUALITY_PRESETS`), or None.
     quality: str | None = None
 
+    def sun_params(self) -> SunParams:
+        """The sun step's parameters: ``sun``, else the defaults with ``recover``'s ground
+        albedo — one albedo for the image's own sun estimate and the sun step's bound."""
+        from envlight.sun import SunParams
+
+        if self.sun is not None:
+            return self.sun
+        return SunParams() if self.recover is None else SunParams(ground_albedo=self.recover.sun_ground_albedo)
+
     def record(self) -> dict[str, Any]:
         """The job's settings beyond ``params`` for the JSON ``params`` block."""
         return {

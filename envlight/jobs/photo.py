@@ -147,7 +147,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     from envlight.detect import detect
     from envlight.metadata import PhotoMetadata
     from envlight.rig import rig_document
-    from envlight.sun import SunParams, annotate_document, apply_sun
+    from envlight.sun import annotate_document, apply_sun
 
     metadata = PhotoMetadata() if metadata is None else metadata
     if job.photo is not None:
@@ -159,7 +159,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
         as_loaded = False
     clip_level = panorama.clip_level
     recovered = recover_for_detect(image, job.params, clip_level=clip_level, clipped=clipped, recover=job.recover, valid=valid,
-                                   sun_above_horizon=_sun_above_horizon(metadata, job.sun or SunParams()))
+                                   sun_above_horizon=_sun_above_horizon(metadata, job.sun_params()))
     estimated = recovered is not None and bool(recovered.estimates)
     scoring = None
     if score is not None:  # the truth: the radiance detection measures (estimated, unknown area zeroed)
@@ -171,7 +171,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     document = rig_document(result, reference, extra_params=job.record())
     if metadata.crop is not None:  # the document's pixels are the canvas's; the input is the file
         document["input"] = panorama.input_record()
-    sun = apply_sun(result.lights, result.labels, image, metadata, job.sun or SunParams(), valid=valid,
+    sun = apply_sun(result.lights, result.labels, image, metadata, job.sun_params(), valid=valid,
                     clip_level=saturation_level(panorama), cct_method=job.params.cct_method,
                     merged=panorama.made_by == "bracket")
     document = annotate_document(document, sun, metadata, width=reference.source_width, height=reference.source_height, extra=extra)
