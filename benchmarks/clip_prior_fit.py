@@ -128,13 +128,15 @@ def load_blobs(path: Path, widths: tuple[int | None, ...] = (None,)) -> dict[str
 ALBEDOS = np.geomspace(0.02, 0.5, 161)
 
 
-def sky_log_gains(data: dict[str, np.ndarray], albedo: float) -> tuple[np.ndarray, np.ndarray]:
+def sky_log_gains(data: dict[str, np.ndarray], albedo: float, where: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Each blob's log gains from the clear sky and from the ground (envlight.solar.sun_gains_from_sky
     with ``albedo`` and the shipped turbidity, as envlight.recover.sun_sky_gains takes them), NaN
-    where it has none (no sky measure; the ground's also where the photo has no ground against sky)."""
+    where it has none (no sky measure; the ground's also where the photo has no ground against sky)
+    or where the optional bool mask ``where`` is false (not computed)."""
     clear, ground = np.full(len(data["y"]), np.nan), np.full(len(data["y"]), np.nan)
     ground_over_sky = data["x"][:, FEATURES.index("log_ground_over_sky")]
-    for i in np.flatnonzero(np.isfinite(data["sky_over_clip"])):
+    wanted = np.isfinite(data["sky_over_clip"]) if where is None else np.isfinite(data["sky_over_clip"]) & where
+    for i in np.flatnonzero(wanted):
         gains = sun_gains_from_sky(float(data["sun_sin"][i]), float(ground_over_sky[i]), float(data["sky_over_clip"][i]), albedo=albedo,
                                    linke_turbidity=RecoverParams().sun_linke_turbidity)
         clear[i], ground[i] = (math.log(gains[key]) if key in gains else np.nan for key in ("clear_sky_gain", "ground_gain"))
@@ -145,9 +147,25 @@ def fit_ground_albedo(data: dict[str, np.ndarray], *, exclude: str | None = None
     """The albedo of :data:`ALBEDOS` whose ground gains (:func:`sky_log_gains`) best fit the
     true log gains (RMS) of the suns (blobs at the true sun holding ≥ :data:`MIN_SHARE` of
     their scene's energy) of every scene but ``exclude``."""
-    keep = data["sun"] & (data["weight"] >= MIN_SHARE) & (data["scene"] != exclude)
-    errors = [np.nanmean((sky_log_gains(data, a)[1][keep] - data["y"][keep]) ** 2) for a in ALBEDOS]
+    suns = data["sun"] & (data["weight"] >= MIN_SHARE)
+    keep = (data["scene"][suns] != exclude)
+    errors = np.nanmean((_ground_log_gains(data)[:, keep] - data["y"][suns][keep]) ** 2, axis=1)
     return float(ALBEDOS[int(np.nanargmin(errors))])
+
+
+#: id of a collection's ``y`` → (that array, kept so the id cannot be reused, its table)
+_GROUND_TABLES: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _ground_log_gains(data: dict[str, np.ndarray]) -> np.ndarray:
+    """``(len(ALBEDOS), n)``: :func:`sky_log_gains`' ground gains of the scored suns (as in
+    :func:`fit_ground_albedo`) at every albedo, computed once per collection (every held-out
+    scene's fit slices it)."""
+    key = id(data["y"])
+    if key not in _GROUND_TABLES or _GROUND_TABLES[key][0] is not data["y"]:
+        suns = data["sun"] & (data["weight"] >= MIN_SHARE)
+        _GROUND_TABLES[key] = (data["y"], np.array([sky_log_gains(data, a, suns)[1][suns] for a in ALBEDOS]))
+    return _GROUND_TABLES[key][1]
 
 
 def fit(x: np.ndarray, y: np.ndarray, weight: np.ndarray, ridge: float = 1e-3) -> np.ndarray:
@@ -313,7 +331,7 @@ def main() -> None:
             print(f"  {capture}: r = {np.corrcoef(residual[top][pick], cue[pick])[0, 1]:.2f}")
     suns = data["sun"] & (weight >= MIN_SHARE)
     picks = {scene: fit_ground_albedo(data, exclude=scene) for scene in np.unique(data["scene"][suns])}
-    held = np.concatenate([sky_log_gains(data, picks[s])[1][suns & (data["scene"] == s)] for s in picks])
+    held = np.concatenate([sky_log_gains(data, picks[s], suns & (data["scene"] == s))[1][suns & (data["scene"] == s)] for s in picks])
     truth = np.concatenate([y[suns & (data["scene"] == s)] for s in picks])
     clear = sky_log_gains(data, 0.0)[0]
     print(f"sun gains from the sky, {int(suns.sum())} suns of {len(picks)} scenes, RMS log error: clear sky {np.sqrt(np.nanmean((clear[suns] - y[suns]) ** 2)):.3f}, "

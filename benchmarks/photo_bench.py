@@ -64,7 +64,7 @@ from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_p
 from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
-from envlight.capture import CAPTURES, UNSEEN_CAPTURES, exposure_scale, photograph  # noqa: E402
+from envlight.capture import ALL_CAPTURES, CAPTURES, exposure_scale, photograph  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
 from envlight.detect import DetectParams  # noqa: E402
 from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_rig  # noqa: E402
@@ -74,16 +74,16 @@ from envlight.recover import RecoverParams, recover_clipped  # noqa: E402
 METHODS = ("sh", "today", "new", "oracle")
 
 
-def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str, base: RecoverParams | None = None, *, target: str = PAIR,
+def held_out_recover(blobs: dict[str, np.ndarray] | None, scene: str, *, target: str = PAIR,
                      power: float = WEIGHT_POWER) -> RecoverParams | None:
-    """The estimate's parameters for ``scene`` (``base``'s, else the shipped ones) with what is
-    fitted from data — the prior (``target``, weights to ``power``) and the ground's albedo —
-    fitted on the other scenes' blobs; without a blob collection ``base`` as it is — for every
-    benchmark that detects phone photos of the 28 scenes (``--holdout``)."""
+    """The shipped estimate's parameters for ``scene`` with what is fitted from data — the
+    prior (``target``, weights to ``power``) and the ground's albedo — fitted on the other
+    scenes' blobs; None without a blob collection (the shipped ones) — for every benchmark
+    that detects phone photos of the 28 scenes (``--holdout``)."""
     if blobs is None:
-        return base
-    return dataclasses.replace(base or RecoverParams(), prior=fit_prior(blobs, exclude=scene, target=target, power=power),
-                               sun_ground_albedo=fit_ground_albedo(blobs, exclude=scene))
+        return None
+    return RecoverParams(prior=fit_prior(blobs, exclude=scene, target=target, power=power),
+                         sun_ground_albedo=fit_ground_albedo(blobs, exclude=scene))
 
 
 def job_for(method: str, recover: RecoverParams | None = None) -> DetectJob:
@@ -113,11 +113,11 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
     for name in names:
         truth = io.read_panorama(paths[name]).pixels
         reference: TruthReference = prepare_truth(truth, EvalParams())
-        recover = held_out_recover(blobs, name, RecoverParams(), target=target, power=weight_power)
+        recover = held_out_recover(blobs, name, target=target, power=weight_power) or RecoverParams()
         recover = dataclasses.replace(recover, **(overrides or {}))  # trials override even what was fitted
         photographed = truth if width is None else resampled(truth, width)
         for capture in captures:
-            params = (CAPTURES | UNSEEN_CAPTURES)[capture]
+            params = ALL_CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
             io.write_image(path, photograph(photographed, params))
             photo = io.read_panorama(path)
@@ -231,9 +231,9 @@ def main() -> None:
     names = [s for s in args.scenes.split(",") if s] or list(scene_paths())
     captures = [c for c in args.captures.split(",") if c]
     methods = [m for m in args.methods.split(",") if m]
-    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(captures) - set(CAPTURES) - set(UNSEEN_CAPTURES))
+    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(captures) - set(ALL_CAPTURES))
     if unknown:
-        parser.error(f"unknown --methods/--captures {', '.join(unknown)}: methods are {', '.join(METHODS)}; captures {', '.join(CAPTURES | UNSEEN_CAPTURES)}")
+        parser.error(f"unknown --methods/--captures {', '.join(unknown)}: methods are {', '.join(METHODS)}; captures {', '.join(ALL_CAPTURES)}")
     with tempfile.TemporaryDirectory() as tmp:
         defaults = RecoverParams()  # each value in its field's type (max_blobs=16 an int)
         overrides = {key: type(getattr(defaults, key))(value) for key, value in (item.split("=") for item in args.set if item)}

@@ -22,9 +22,12 @@ def scene_paths() -> dict[str, Path]:
 
 
 def resampled(pixels: np.ndarray, width: int) -> np.ndarray:
-    """``pixels`` at ``width × width / 2``: area average down, bilinear up (a scene
-    photographed at another width: the photo clips at its own pixels)."""
+    """``pixels`` at ``width × width / 2``: area average down (:func:`envlight.frame.area_downsample`),
+    bilinear up (a scene photographed at another width: the photo clips at its own pixels)."""
     import cv2
 
-    down = width < pixels.shape[1]
-    return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_AREA if down else cv2.INTER_LINEAR)
+    from envlight.frame import area_downsample
+
+    if width < pixels.shape[1]:
+        return area_downsample(pixels, width)
+    return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_LINEAR)

@@ -111,8 +111,8 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
     for name, half in SCENES.items():
         hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
         truth = brute_force_irradiance(downsample_truth(hdr), normals)
-        true_sun = detect(hdr).lights[0]
         hdr_result = detect(hdr)
+        true_sun = hdr_result.lights[0]
         true_ratio = true_sun.irradiance_luminance / float(np.dot(sky_horizontal_irradiance(hdr, hdr_result.labels == true_sun.label), LUMA_REC709))
         when = time_for_elevation(true_sun.elevation_deg, half)
         position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])

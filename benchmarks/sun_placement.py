@@ -55,7 +55,7 @@ from photo_bench import held_out_recover  # noqa: E402
 from scenes import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
-from envlight.capture import CAPTURES, UNSEEN_CAPTURES, photograph  # noqa: E402
+from envlight.capture import ALL_CAPTURES, CAPTURES, photograph  # noqa: E402
 from envlight.clipping import analysis_image  # noqa: E402
 from envlight.detect import luminance  # noqa: E402
 from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
@@ -220,13 +220,13 @@ def place(method: str, image: np.ndarray, clipped: np.ndarray, blob: Blob) -> np
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ", help="clip_prior_fit's blob collection (--cache): each scene's prior fitted on the others")
-    parser.add_argument("--captures", default=",".join(CAPTURES), help="envlight.capture.CAPTURES or UNSEEN_CAPTURES names")
+    parser.add_argument("--captures", default=",".join(CAPTURES), help="envlight.capture.ALL_CAPTURES names")
     parser.add_argument("--methods", default="shipped,gradient,widest-row")
     parser.add_argument("--synthetic", action="store_true", help="the synthetic skies of tests/synthetic.py instead of the corpus")
     args = parser.parse_args()
-    unknown = sorted(set(args.captures.split(",")) - set(CAPTURES) - set(UNSEEN_CAPTURES))
+    unknown = sorted(set(args.captures.split(",")) - set(ALL_CAPTURES))
     if unknown:
-        parser.error(f"unknown --captures {', '.join(unknown)}: captures are {', '.join(CAPTURES | UNSEEN_CAPTURES)}")
+        parser.error(f"unknown --captures {', '.join(unknown)}: captures are {', '.join(ALL_CAPTURES)}")
     blobs = load_blobs(args.holdout) if args.holdout else None
     methods = args.methods.split(",")
     angles: dict[str, list[float]] = {m: [] for m in methods}
@@ -268,7 +268,7 @@ def corpus_cases(args: argparse.Namespace, blobs: dict[str, np.ndarray] | None):
             params = held_out_recover(blobs, name) or RecoverParams()
             for capture in args.captures.split(","):
                 file = tmp / f"{name}-{capture}.png"
-                io.write_image(file, photograph(truth, (CAPTURES | UNSEEN_CAPTURES)[capture]))
+                io.write_image(file, photograph(truth, ALL_CAPTURES[capture]))
                 image, clipped = analysis_image(io.read_panorama(file, analysis_width=2048).pixels, 2048, clip_level=1.0)
                 yield name, key, capture, image, clipped, params
 

@@ -89,6 +89,9 @@ UNSEEN_CAPTURES: dict[str, CaptureParams] = {
     "geometric-q75": CaptureParams("geometric", jpeg_quality=75),
 }
 
+#: Every named capture, fitted-on and unseen (the benchmarks' ``--captures`` names).
+ALL_CAPTURES: dict[str, CaptureParams] = CAPTURES | UNSEEN_CAPTURES
+
 
 def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()) -> float:
     """The factor ``k`` by which a capture scales linear radiance before its tone curve:

@@ -14,6 +14,7 @@ from synthetic import textured_background
 
 from envlight.capture import (
     ACES_WHITE,
+    ALL_CAPTURES,
     CAPTURES,
     UNSEEN_CAPTURES,
     CaptureParams,
@@ -121,7 +122,7 @@ def test_median_metering_puts_the_median_at_the_key() -> None:
 def test_nan_photograph_never_crashes(values: tuple[float, float]) -> None:
     image = np.zeros((4, 8, 3), np.float32)
     image[0, 0], image[1, 1] = values
-    for params in (CAPTURES | UNSEEN_CAPTURES).values():
+    for params in ALL_CAPTURES.values():
         codes = photograph(image, params)
         assert codes.dtype == np.uint8 and codes.shape == image.shape
         assert np.isfinite(exposure_scale(np.maximum(np.nan_to_num(image, posinf=0.0), 0.0), params))
@@ -139,11 +140,11 @@ def test_bad_parameters_name_themselves(bad: dict[str, object]) -> None:
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.floats(0.01, 100.0), st.sampled_from(sorted(CAPTURES | UNSEEN_CAPTURES)))
+@given(st.floats(0.01, 100.0), st.sampled_from(sorted(ALL_CAPTURES)))
 def test_exposure_is_scale_invariant(scale: float, name: str) -> None:
     """Auto-exposure: photographing a scene 100× brighter gives the same photo."""
     image = textured_background(8, 16, level=1.0)
     image[2, 2] = 500.0
-    params = dataclasses.replace((CAPTURES | UNSEEN_CAPTURES)[name], jpeg_quality=None)  # codes at a rounding edge may move by one
+    params = dataclasses.replace(ALL_CAPTURES[name], jpeg_quality=None)  # codes at a rounding edge may move by one
     diff = photograph(image * np.float32(scale), params).astype(int) - photograph(image, params)
     assert np.abs(diff).max() <= 1
