@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/detect_accuracy.py [--holdout blobs.npz]`` — with ``--holdout`` the
 phone rig of each scene uses the clipped-light prior fitted on the other scenes
-(``benchmarks/photo_bench.py``'s blob collection); without, the shipped prior, fitted on
+(``benchmarks/clip_prior_fit.py --cache``'s blob collection); without, the shipped prior, fitted on
 scenes that include these 8.
 
 For each scene: the scale-invariant relative RMSE of the irradiance over 1000 Fibonacci

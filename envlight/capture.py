@@ -106,8 +106,8 @@ def exposure_scale(radiance: np.ndarray, params: CaptureParams = CaptureParams()
         return 1.0
     if params.metering == "geometric":
         metered = float(np.exp(np.mean(np.log(luma + GEOMETRIC_EPSILON * mean))))
-    elif params.metering == "median" and float(np.median(luma)) >= GEOMETRIC_EPSILON * mean:
-        metered = float(np.median(luma))
+    elif params.metering == "median" and (median := float(np.median(luma))) >= GEOMETRIC_EPSILON * mean:
+        metered = median
     else:
         metered = mean
     return float(2.0**params.ev * params.key / metered)

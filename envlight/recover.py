@@ -379,13 +379,9 @@ class RecoverParams:
         is compact (radius ≤ ``sun_flat_max_radius_deg``) and its ring bright (``log_ring1`` ≥
         log ``sun_flat_min_ring``): a phone's tone curve flattens a sun's aureole, but its
         small clipped core still holds a tiny share of its energy and the sky just outside it
-        stays near the clip. Each bound is the geometric mean of the nearest false and true
-        cases, measured 2026-12-18: the corpus's two tone-mapped suns with a flat ring
-        (sunrise, mean metering tone-mapped; city, geometric tone-mapped) read held-out prior
-        gains 116 and 207, radii 2.4° and 2.0°, rings 0.83 and 0.87; the flat-ringed false
-        suns of tests/test_recover.py's NOT_SUNS — sunlit white walls and a window onto a blue
-        sky — gains 41–46 (the wall) and 112–222 (a smaller wall, the window), radii
-        7.5–26.5°, rings 0.15–0.40: 73 = √(46 × 116), 4.2° = √(2.4 × 7.5), 0.58 = √(0.40 × 0.83).
+        stays near the clip. Each bound is the geometric mean of the nearest true value (the
+        corpus's two flat-ringed tone-mapped suns) and false one (NOT_SUNS of
+        tests/test_recover.py), measured 2026-12-18; docs/detect.md "Clipped lights" lists them.
     sun_flat_max_radius_deg: see ``sun_flat_min_gain``.
     sun_flat_min_ring: see ``sun_flat_min_gain``.
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least

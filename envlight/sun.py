@@ -40,9 +40,9 @@ from envlight.solar import (
     METHODS,
     SolarPosition,
     clear_sky_direct,
-    ground_direct_ratio,
     sky_horizontal_irradiance,
     solar_position,
+    sun_direct_ratios,
 )
 
 # --------------------------------------------------------------------------- orientation
@@ -121,10 +121,11 @@ class SunParams:
         region is grown far beyond the clipped core there (HDR growth), so its clipped share
         is small (1–17 % for the corpus suns at −8 EV) while the core, 21–53 % of the
         measured energy, is only a lower bound.
-    estimate: "geometric-mean" (default) — ``sqrt(E_clipped · E_clear)``, the log-space
-        midpoint of the two bounds; "clear-sky" — the clear-sky value itself.
+    estimate: "geometric-mean" (default) — ``sqrt(E_clipped · E_up)``, the log-space
+        midpoint of the two bounds; "clear-sky" — the upper bound ``E_up`` itself (the
+        record's ``upper_irradiance``: the clear-sky value, or less where the ground reads).
     ground_albedo: for a sun whose estimate carries the ground-against-sky cue (envlight.recover),
-        ``E_clear`` is at most what the ground reads at the true elevation
+        ``E_up`` is at most what the ground reads at the true elevation
         (:func:`envlight.solar.ground_direct_ratio` with this albedo; fitted,
         :data:`envlight.solar.GROUND_ALBEDO`); 0: the clear sky alone.
     """
@@ -391,21 +392,21 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
     sky = sky_horizontal_irradiance(image, labels == sun.label, valid)
     prior = sun.irradiance_luminance if sun.irradiance_source == "estimated" else None  # envlight.recover's estimate
     lower = sun.irradiance_range[0] if prior is not None and sun.irradiance_range is not None else sun.irradiance_luminance
-    cue = (sun.cues or {}).get("log_ground_over_sky", 0.0)  # recover's; 0: no ground and sky to compare
-    ground = (ground_direct_ratio(math.exp(cue), math.cos(math.radians(position.zenith_deg)), params.ground_albedo)
-              if params.ground_albedo > 0.0 and cue != 0.0 else None)  # sky_model_irradiance bounds it by the clear sky
-    energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, float(np.dot(sky, LUMA_REC709)), altitude_m=altitude_m,
+    sky_y = float(np.dot(sky, LUMA_REC709))
+    _, ground = sun_direct_ratios(math.cos(math.radians(position.zenith_deg)), (sun.cues or {}).get("log_ground_over_sky", 0.0),  # recover's cue
+                                  albedo=params.ground_albedo, altitude_m=altitude_m, linke_turbidity=params.linke_turbidity)
+    energy, upper, dni, dhi = sky_model_irradiance(lower, position.zenith_deg, sky_y, altitude_m=altitude_m,
                                                    linke_turbidity=params.linke_turbidity, estimate=params.estimate, ground_ratio=ground)
     colour = np.asarray(sun.color_rgb, dtype=np.float64)
     colour_y = float(np.dot(colour, LUMA_REC709))
     model: dict[str, Any] = {"model": "ineichen-perez-2002", "dni_w_m2": round_sig(dni, 5), "dhi_w_m2": round_sig(dhi, 5),
                              "sky_horizontal_irradiance": [round_sig(float(c)) for c in sky]}
     if ground is not None:  # at most the clear sky's: what could bound the beam
-        model["ground_dni_over_dhi"] = round_sig(min(ground, dni / dhi) if dhi > 0.0 else ground, 5)
+        model["ground_dni_over_dhi"] = round_sig(ground, 5)
     found: dict[str, Any] = {"sky_model": model}
     if energy is None or upper is None or not colour_y > 0.0:
         return {}, found
-    model.update(dni_over_dhi=round_sig(dni / dhi, 5), clear_sky_irradiance=round_sig(dni / dhi * float(np.dot(sky, LUMA_REC709))),
+    model.update(dni_over_dhi=round_sig(dni / dhi, 5), clear_sky_irradiance=round_sig(dni / dhi * sky_y),
                  upper_irradiance=round_sig(upper), clipped_irradiance=round_sig(lower))
     if prior is not None:  # two estimates of one sun: cross-checked, combined in log space
         found["cross_check"] = cross_check(prior, sun.irradiance_range, energy)
@@ -445,9 +446,10 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
     lights += [light_to_dict(light) for light in sun.lights[len(lights):]]  # a sun made by apply_sun
     heading = sun.heading_deg
     for i, (record, light) in enumerate(zip(lights, sun.lights, strict=True)):
+        if getattr(light, "direction_uncertainty_deg", None) is None:  # the sun step gave the sun up, or set its direction
+            record.pop("direction_uncertainty_deg", None)
         if i != sun.sun_index and getattr(light, "kind", None) is None:
             record.pop("kind", None)  # the sun step gave the image's sun up for the predicted one
-            record.pop("direction_uncertainty_deg", None)
         if i == sun.sun_index:
             record["kind"] = "sun"
             record["direction"] = [round_sig(c) for c in light.direction]
@@ -457,8 +459,6 @@ def annotate_document(document: dict[str, Any], sun: SunResult, metadata: Any, *
             record["pixel"] = [round_sig(float(u), 6), round_sig(float(v), 6)]
             record["irradiance"] = [round_sig(c) for c in light.irradiance]
             record["irradiance_source"] = sun.record.get("irradiance_source", "measured")
-            if getattr(light, "direction_uncertainty_deg", None) is None:
-                record.pop("direction_uncertainty_deg", None)  # the direction is the solar position's
             if "irradiance_measured" in sun.record:
                 record["irradiance_measured"] = sun.record["irradiance_measured"]
             if "nearest_light_angle_deg" in sun.record:

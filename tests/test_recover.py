@@ -158,7 +158,7 @@ def _window_onto_blue_sky() -> np.ndarray:
 
 # The walls and the window at a smaller size were false hard-shadow suns through the sun
 # test's flat-ring path before it asked for a compact blob with a bright ring (review of
-# 2026-12-18: gains 110–234 there, ring falloffs 0.03–0.06).
+# 2026-12-18: prior gains 112–222 there, ring falloffs 0.044–0.077).
 NOT_SUNS = [
     ("overcast sky", lambda: sunny_scene(overcast=True)[0], [MEAN, GEOMETRIC]),
     ("snow field under an overcast sky", lambda: sunny_scene(overcast=True, ground_albedo=(0.85, 0.95))[0], [MEAN, GEOMETRIC]),
@@ -729,8 +729,8 @@ def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
 
 
 def test_a_sun_below_the_horizon_by_place_and_time_is_no_sun_in_the_photo() -> None:
-    """The sunny scene's photo with place and time: at noon (the sun up) its sun is still a
-    sun; at midnight (the sun 61° below the horizon in Utrecht at midsummer) no blob is —
+    """The sunny scene's photo with place and time: at 11:00 UTC (the sun 60° up) its sun is still a
+    sun; at 23:00 UTC (the sun 14° below the horizon in Utrecht at midsummer) no blob is —
     the bright disc is a lamp or the moon — yet it keeps its estimated energy."""
     from datetime import datetime, timezone
 
@@ -805,15 +805,22 @@ def test_the_sun_step_keeps_the_uncertainty_only_where_the_image_still_places_th
 
 def test_a_sun_whose_surroundings_do_not_fall_off_is_one_only_with_a_large_gain() -> None:
     """The falloff test's alternative: with the falloff bound out of reach, the sunny
-    photo's sun (prior gain in the hundreds) is still a sun while ``sun_flat_min_gain`` is
-    below its gain, and not once it is above."""
+    photo's sun (prior gain in the hundreds, radius 2.7°, ring near the clip) is still a sun
+    while each of its three bounds — ``sun_flat_min_gain``, ``sun_flat_max_radius_deg``,
+    ``sun_flat_min_ring`` — lets it through, and not once any one of them is past it."""
     scene, _ = sunny_scene()
     photo, clipped = photo_of(scene, MEAN)
     flat = RecoverParams(sun_min_falloff=10.0, sun_sky_weight=0.0)  # the prior's gain alone
     (top,) = [e for e in recover_clipped(photo, clipped, replace(flat, sun_flat_min_gain=1.0)).estimates if e.kind == "sun"]
     assert top.gain > RecoverParams().sun_flat_min_gain
-    for bound, is_sun in ((0.5 * top.gain, True), (2.0 * top.gain, False)):
-        found = [e for e in recover_clipped(photo, clipped, replace(flat, sun_flat_min_gain=bound)).estimates if e.kind == "sun"]
+    radius, ring = top.blob.radius_deg, math.exp(top.blob.cues["log_ring1"])
+    assert radius <= RecoverParams().sun_flat_max_radius_deg and ring >= RecoverParams().sun_flat_min_ring
+    cases = [({"sun_flat_min_gain": 0.5 * top.gain}, True), ({"sun_flat_min_gain": 2.0 * top.gain}, False),
+             ({"sun_flat_max_radius_deg": 2.0 * radius}, True), ({"sun_flat_max_radius_deg": 0.5 * radius}, False),
+             ({"sun_flat_min_ring": 0.9 * ring}, True), ({"sun_flat_min_ring": min(1.1 * ring, 1.0)}, False)]
+    for bound, is_sun in cases:
+        params = replace(flat, **({"sun_flat_min_gain": 1.0} | bound))
+        found = [e for e in recover_clipped(photo, clipped, params).estimates if e.kind == "sun"]
         assert bool(found) == is_sun, bound
 
 
@@ -823,7 +830,7 @@ def test_a_tone_mapped_sun_is_still_a_sun() -> None:
     mean metering, JPEG q 90): the curve flattens the aureole (``log_falloff`` 0.077 < the
     0.1 bound, measured 2026-12-18 on this path), yet its compact clipped core's gain (110
     with the shipped prior) and bright ring make it a sun: one hard-shadow key light within
-    3° of the HDR's sun (1.7° measured)."""
+    3° of the HDR's sun (1.6° measured)."""
     from conftest import CORPUS
 
     from envlight.evaluate import EvalParams, dominant_source
