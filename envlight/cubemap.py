@@ -245,7 +245,7 @@ _MAP_COLUMN_MULTIPLE = 16
 def corner_maps(size: int, width: int, height: int) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """``(map_u, map_v)`` float32 of every texel corner, per face: ``(N+1, P)`` with the
     ``N+1`` corners first and the columns padded (last corner repeated) to a multiple of
-    16 for ``cv2.remap``'s fast path. Cached."""
+    :data:`_MAP_COLUMN_MULTIPLE` (see there). Cached."""
     corners = face_coordinates(size, 0.0, size + 1)
     padded = -(-(size + 1) // _MAP_COLUMN_MULTIPLE) * _MAP_COLUMN_MULTIPLE
     return grid_maps(corners, corners, width, height, columns=padded)

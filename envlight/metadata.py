@@ -525,9 +525,11 @@ def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int |
             image = image[:, :, None]
     canvas = np.zeros((full_h, full_w, image.shape[2]), dtype=np.float32)
     valid = np.zeros((full_h, full_w), dtype=bool)
-    columns = (left + np.arange(w)) % full_w
-    canvas[top : top + h][:, columns] = image
-    valid[top : top + h][:, columns] = True
+    first = min(w, full_w - left)  # the columns before the seam, then the rest from column 0
+    canvas[top : top + h, left : left + first] = image[:, :first]
+    canvas[top : top + h, : w - first] = image[:, first:]
+    valid[top : top + h, left : left + first] = True
+    valid[top : top + h, : w - first] = True
     return canvas, valid
 
 

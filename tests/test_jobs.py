@@ -222,4 +222,5 @@ def test_the_sun_step_takes_the_estimates_ground_albedo() -> None:
 
     assert DetectJob().sun_params() == SunParams()
     assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2)).sun_params().ground_albedo == 0.2
+    assert DetectJob(recover=RecoverParams(sun_linke_turbidity=5.0)).sun_params().linke_turbidity == 5.0
     assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2), sun=SunParams(ground_albedo=0.3)).sun_params().ground_albedo == 0.3

@@ -421,6 +421,11 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     manifest_path.write_text(json.dumps(manifest))
     code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
     assert code == 0 and "ran pseudo_hdr, cubemap" in err, err
+    manifest = json.loads(manifest_path.read_text())
+    del manifest["stages"]["detect"]["params"]["revision"]  # the detect stage's own revision: it alone re-runs
+    manifest_path.write_text(json.dumps(manifest))
+    code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
+    assert code == 0 and "ran detect" in err and "pseudo_hdr" not in err, err
     code, _, err = run_cli(["cubemap", str(near), "-o", str(tmp_path / "near_cube.exr")], capsys)
     assert code == 0, err
     ran = io.read_panorama(tmp_path / "run" / "near" / "cubemap.exr", allow_aspect=True).pixels.max(axis=2) > 0

@@ -27,14 +27,14 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
     right by the full panorama (image-based reference). Pure numpy ray casting, no GPU."""
     from envlight import io
     from envlight.jobs import detect_job, detect_panorama, read_for_detect
-    from envlight.jobs.sphere import place_sphere
+    from envlight.jobs.sphere import place_sphere, read_sphere
+    from envlight.metadata import PhotoMetadata
     from envlight.preview import PreviewParams, render_preview
 
     if width * height > MAX_PREVIEW_PIXELS:
         raise click.BadParameter(f"{width}x{height} has {width * height} pixels per half, over {MAX_PREVIEW_PIXELS} (2048x1024)", param_hint="--width/--height")
     job = detect_job(options | {"rig": rig, "quality": quality, "images": False})
-    loaded, metadata = read_for_detect(panorama, job, full_resolution=True)  # rendered from every pixel; a partial sphere in its canvas
-    if lights_json:
+    if lights_json:  # no detection: the panorama only, a partial sphere placed in its canvas
         from envlight.errors import InputError
         from envlight.evaluate import rig_arrays
         from envlight.preview import rig_effects
@@ -45,13 +45,15 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
             rig_effects(document)
         except InputError as exc:
             raise click.BadParameter(f"{lights_json}: not a usable lights.json document ({exc})", param_hint="--lights") from None
-    else:
+        sphere = read_sphere(panorama, job.limits, None if job.read_metadata else PhotoMetadata())[0].pixels
+    else:  # detected as detect does, rendered from every pixel
+        loaded, metadata = read_for_detect(panorama, job, full_resolution=True)
         _, _, document = detect_panorama(loaded, job, metadata)
+        sphere = loaded.pixels if metadata.crop is None else place_sphere(loaded.pixels, metadata.crop)[0]
     count = len(document.get("lights") or [])
     if count * width * height > MAX_PREVIEW_LIGHT_PIXELS:
         raise click.BadParameter(f"{count} lights at {width}x{height}: lights × pixels {count * width * height} is over "
                                  f"{MAX_PREVIEW_LIGHT_PIXELS}; give a smaller --width/--height", param_hint="--width/--height")
-    sphere = loaded.pixels if metadata.crop is None else place_sphere(loaded.pixels, metadata.crop)[0]
     preview = render_preview(document, sphere, PreviewParams(width=width, height=height, fov_deg=fov))
     io.write_image(output, preview.image)
     info(ctx, f"{panorama}: {len(document.get('lights', []))} lights -> {output}")

@@ -12,6 +12,7 @@ module              holds
 ``photo``           one photo's detection: read with metadata, canvas, yaw, estimate,
                     detect, sun, effects; :class:`DetectWork`
 ``artefacts``       lights.json & co, written all or nothing
+``sphere``          a partial photo sphere: its GPano crop checked, placed in its canvas
 ``cube``            :class:`CubemapWork`, :class:`EquirectWork`, cube-map files
 ``merge``           ``envlight hdr``'s :class:`MergeWork` (frames, times, the merge, its file)
 ``run``             ``envlight run``'s stages and manifest; :class:`RunWork`

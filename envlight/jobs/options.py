@@ -63,13 +63,16 @@ class DetectJob:
     quality: str | None = None
 
     def sun_params(self) -> SunParams:
-        """The sun step's parameters: ``sun``, else the defaults with ``recover``'s ground
-        albedo — one albedo for the image's own sun estimate and the sun step's bound."""
+        """The sun step's parameters: ``sun`` as given, else the defaults with ``recover``'s
+        ground albedo and clear-sky turbidity — one sky and ground for the image's own sun
+        estimate and the sun step's bound."""
         from envlight.sun import SunParams
 
         if self.sun is not None:
             return self.sun
-        return SunParams() if self.recover is None else SunParams(ground_albedo=self.recover.sun_ground_albedo)
+        if self.recover is None:
+            return SunParams()
+        return SunParams(ground_albedo=self.recover.sun_ground_albedo, linke_turbidity=self.recover.sun_linke_turbidity)
 
     def record(self) -> dict[str, Any]:
         """The job's settings beyond ``params`` for the JSON ``params`` block."""

@@ -91,7 +91,7 @@ def detect_stage(job: DetectJob) -> Stage:
     def execute(path: str, folder: Path) -> list[Path]:
         return [Path(p) for p in detect_file(path, folder, job).artefacts]
 
-    params = params_to_dict(job.params) | job.record() | {"keep_stages": job.keep_stages, "images": job.images} | _stage_record(job.limits)
+    params = params_to_dict(job.params) | job.record() | {"keep_stages": job.keep_stages, "images": job.images} | _stage_record("detect", job.limits)
     return Stage("detect", params, execute)
 
 
@@ -113,7 +113,7 @@ def pseudo_hdr_stage(limits: InputLimits = InputLimits()) -> Stage:
         io.write_merge(target, result, [path], stage="pseudo-hdr (thesis 4.4)")
         return [target]
 
-    return Stage("pseudo_hdr", params_to_dict(params) | _stage_record(limits), execute)
+    return Stage("pseudo_hdr", params_to_dict(params) | _stage_record("pseudo_hdr", limits), execute)
 
 
 def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half", limits: InputLimits = InputLimits()) -> Stage:
@@ -126,21 +126,21 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
         return cube_to_files(panorama, params, str(folder / "cubemap.exr"), "exr", dtype)
 
     record = {"face_size": params.face_size, "filter": params.filter, "layout": params.layout,
-              "vcross_style": params.vcross_style, "dtype": dtype, "source": f"{PSEUDO_HDR_NAME} if present, else the input"} | _stage_record(limits)
+              "vcross_style": params.vcross_style, "dtype": dtype, "source": f"{PSEUDO_HDR_NAME} if present, else the input"} | _stage_record("cubemap", limits)
     return Stage("cubemap", record, execute)
 
 
-#: Raised whenever a stage's outputs change for the same input and parameters (2: partial
-#: photo spheres placed in their canvas, a crop not of the image's shape ignored, no sun below
-#: the horizon; 3: a recognised sun's ``direction_uncertainty_deg``), so that a manifest
-#: written before re-runs every stage.
-STAGE_REVISION = 3
+#: Each stage's revision, raised whenever its outputs change for the same input and
+#: parameters, so that a manifest written before re-runs that stage (2: partial photo
+#: spheres placed in their canvas, a crop not of the image's shape ignored, no sun below the
+#: horizon; detect 3: a recognised sun's ``direction_uncertainty_deg``).
+STAGE_REVISIONS = {"detect": 3, "pseudo_hdr": 2, "cubemap": 2}
 
 
-def _stage_record(limits: InputLimits) -> dict[str, object]:
-    """What every stage's output also depends on: :data:`STAGE_REVISION` and the input limits
-    (they decide how a partial photo sphere is read)."""
-    return {"revision": STAGE_REVISION} | limits.read_options()
+def _stage_record(stage: str, limits: InputLimits) -> dict[str, object]:
+    """What a stage's output also depends on: its :data:`STAGE_REVISIONS` entry and the input
+    limits (they decide how a partial photo sphere is read)."""
+    return {"revision": STAGE_REVISIONS[stage]} | limits.read_options()
 
 
 @dataclass(frozen=True)

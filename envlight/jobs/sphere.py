@@ -65,15 +65,15 @@ def sphere_metadata(path: str | Path, limits: InputLimits) -> PhotoMetadata:
     raw = io.read_photo_metadata(path)
     parsed = parse_metadata(raw.xmp, raw.exif, raw.gps, raw.problems)
     metadata = bound_canvas(parsed, limits.max_pixels)
-    if metadata.crop is None:
-        pass
-    elif Path(path).suffix.lower() == ".exr" and PLACED_ATTRIBUTE in io.read_exr_attributes(path):  # already in its canvas
-        return without_crop(metadata, None)
-    else:
-        metadata = crop_for_image(metadata, *io.read_image_size(path))
+    size = None
+    if metadata.crop is not None:
+        if Path(path).suffix.lower() == ".exr" and PLACED_ATTRIBUTE in io.read_exr_attributes(path):  # already in its canvas
+            return without_crop(metadata, None)
+        size = io.read_image_size(path)
+        metadata = crop_for_image(metadata, *size)
     dropped = metadata.warnings[len(parsed.warnings):] if parsed.crop is not None and metadata.crop is None else ()
     if dropped and not limits.allow_aspect:  # the image alone must then be a panorama
-        width, height = io.read_image_size(path)
+        width, height = size or io.read_image_size(path)
         if width != 2 * height:
             raise ImageShapeError(f"{path}: {'; '.join(dropped)}, and the {width}x{height} image is not a 2:1 panorama "
                                   "(use --allow-aspect to take it as one)")
@@ -123,7 +123,6 @@ def place_result(result: HDRResult, crop: PanoCrop | None) -> HDRResult:
     mask the part it did (so its clipped share is the photo's)."""
     if crop is None:
         return result
-    planes = np.concatenate([result.radiance, result.clipped[:, :, None], result.underexposed[:, :, None]], axis=2, dtype=np.float32)
-    canvas, known = place_sphere(planes, crop)
-    return dataclasses.replace(result, radiance=np.ascontiguousarray(canvas[:, :, :3]), clipped=canvas[:, :, 3] >= 0.5,
-                               underexposed=canvas[:, :, 4] >= 0.5, known=known)
+    radiance, known = place_sphere(result.radiance, crop)
+    masks, _ = place_sphere(np.stack([result.clipped, result.underexposed], axis=2).astype(np.float32), crop)
+    return dataclasses.replace(result, radiance=radiance, clipped=masks[:, :, 0] >= 0.5, underexposed=masks[:, :, 1] >= 0.5, known=known)
