@@ -33,7 +33,8 @@ test's thresholds with its blue and bright sky, the disc share, the others' cap)
 chosen on these scenes and stays in-sample. Two settings were picked leave one scene
 out from several such runs (``benchmarks/nested_pick.py``), and the constants shipped are
 the picks: the fit's weight power (0.5 for all 28 scenes, clip_prior_fit.WEIGHT_POWER) and
-the sky's weight (0.75 for all 28 with the final estimate, RecoverParams.sun_sky_weight).
+the sky's weight (0.75 for all 28, RecoverParams.sun_sky_weight), both re-picked with the
+estimate as shipped (docs/accuracy.md, "One photo").
 
 Prints, per capture, the median (and mean) over scenes of each method's error, the number of
 sun scenes (:data:`SUN_SCENES` whose HDR has a dominant compact source, so a key light can
