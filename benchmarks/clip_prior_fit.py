@@ -4,7 +4,7 @@ Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/clip_prior_fit.py [--cache blobs
 
 For each of the 28 real HDRs (``fixtures/corpus`` + ``../shared/corpus-train``) and each
 capture of :data:`envlight.capture.CAPTURES`, the photo's clipped blobs are found with
-:func:`envlight.recover.clipped_blobs` (their cues) and each blob's true gain
+:func:`envlight.blobs.clipped_blobs` (their cues) and each blob's true gain
 ``g = Σ k L Ω / Σ L_photo Ω`` over its pixels is read from the HDR (``k`` the capture's
 exposure). The model of ``log g`` is fitted by weighted least squares (weights: the blob's
 share of the scene's true energy to the power :data:`WEIGHT_POWER`, ``--weight-power``: the
@@ -40,6 +40,7 @@ import numpy as np  # noqa: E402
 from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
+from envlight.blobs import FEATURES, MIN_MEASURED_SHARE, clipped_blobs  # noqa: E402
 from envlight.capture import CAPTURES, CaptureParams, exposure_scale, photograph  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
 from envlight.detect import luminance  # noqa: E402
@@ -51,12 +52,9 @@ from envlight.frame import (  # noqa: E402
     row_solid_angles,
 )
 from envlight.recover import (  # noqa: E402
-    FEATURES,
-    MIN_MEASURED_SHARE,
     Prior,
     RecoverParams,
     at_work_width,
-    clipped_blobs,
     share_to_log_gain,
     sky_over_clip,
     sun_centre,
@@ -195,7 +193,7 @@ MIN_SHARE = 0.01
 
 def fitted(data: dict[str, np.ndarray]) -> np.ndarray:
     """The blobs the prior is fitted on: those it is applied to (measured share at least
-    envlight.recover.MIN_MEASURED_SHARE); smaller glints keep their clipped measure."""
+    envlight.blobs.MIN_MEASURED_SHARE); smaller glints keep their clipped measure."""
     return np.exp(data["x"][:, FEATURES.index("log_energy_share")]) >= MIN_MEASURED_SHARE
 
 

@@ -55,6 +55,7 @@ from photo_bench import held_out_recover  # noqa: E402
 from scenes import SUN_SCENES, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
+from envlight.blobs import BLOB_CLIPPED, CONTOUR_LUMINANCE, Blob  # noqa: E402
 from envlight.capture import ALL_CAPTURES, CAPTURES, photograph  # noqa: E402
 from envlight.clipping import analysis_image  # noqa: E402
 from envlight.detect import luminance  # noqa: E402
@@ -70,9 +71,6 @@ from envlight.frame import (  # noqa: E402
     row_solid_angles,
 )
 from envlight.recover import (  # noqa: E402
-    BLOB_CLIPPED,
-    CONTOUR_LUMINANCE,
-    Blob,
     RecoverParams,
     at_work_width,
     recover_clipped,

@@ -319,7 +319,7 @@ def sun_direct_ratios(sin_elevation: float, log_ground_over_sky: float, *, albed
     sky's (:func:`ineichen_perez`, TL ``linke_turbidity``; 0 without a diffuse sky) and the
     ground's reading (:func:`ground_direct_ratio`, ``albedo``), at most the clear sky's — haze
     only lowers the beam — or None with ``albedo`` 0 or no ground and sky to compare
-    (``log_ground_over_sky`` 0, as ``envlight.recover.ground_over_sky`` says so). Domain:
+    (``log_ground_over_sky`` 0, as ``envlight.blobs.ground_over_sky`` says so). Domain:
     ``sin_elevation`` (floored at sin 0.5°), the cue a log ratio; range: ratios ≥ 0 — a
     non-finite elevation or cue reads nothing, ``(0, None)``."""
     if not (math.isfinite(sin_elevation) and math.isfinite(log_ground_over_sky)):

@@ -12,7 +12,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 
-from envlight.recover import FEATURES, PRIOR  # noqa: E402
+from envlight.blobs import FEATURES  # noqa: E402
+from envlight.recover import PRIOR  # noqa: E402
 
 
 def _collection(seed: int = 0) -> dict[str, np.ndarray]:

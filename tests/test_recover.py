@@ -15,6 +15,14 @@ from hypothesis import strategies as st
 from synthetic import sunny_scene, textured_background
 
 from envlight import io
+from envlight.blobs import (
+    BLUE_OVER_RED,
+    LOG_FLOOR,
+    SKY_MIN_ELEVATION_DEG,
+    blue_sky_share,
+    clipped_blobs,
+    ground_over_sky,
+)
 from envlight.capture import CAPTURES, UNSEEN_CAPTURES, CaptureParams, exposure_scale, photograph
 from envlight.clipping import at_clip_level
 from envlight.detect import DetectParams, detect, luminance
@@ -28,18 +36,7 @@ from envlight.frame import (
     small_circle_centre,
 )
 from envlight.jobs import DetectJob, detect_panorama
-from envlight.recover import (
-    BLUE_OVER_RED,
-    LOG_FLOOR,
-    PRIOR,
-    SKY_MIN_ELEVATION_DEG,
-    RecoverParams,
-    blue_sky_share,
-    clipped_blobs,
-    ground_over_sky,
-    recover_clipped,
-    sun_centre,
-)
+from envlight.recover import PRIOR, RecoverParams, recover_clipped, sun_centre
 from envlight.solar import ineichen_perez
 from envlight.transfer import srgb_to_linear
 
