@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envlight.blobs import BLOB_CLIPPED, FEATURES, MAX_BLOB_SR, Blob, blue_sky_cue, clipped_blobs
+from envlight.blobs import BLOB_CLIPPED, FEATURES, MAX_BLOB_SR, MIN_MEASURED_SHARE, Blob, blue_sky_cue, clipped_blobs
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     LUMA_REC709,
@@ -106,6 +106,16 @@ class RecoverParams:
         tests/test_recover.py), measured 2026-12-18; docs/detect.md "Clipped lights" lists them.
     sun_flat_max_radius_deg: see ``sun_flat_min_gain``.
     sun_flat_min_ring: see ``sun_flat_min_gain``.
+    sun_small_min_share, sun_small_min_elevation_deg: when no blob of the prior's
+        (:data:`envlight.blobs.MIN_MEASURED_SHARE` of the photo's energy and more) is a sun,
+        the most energetic smaller blob from ``sun_small_min_share`` on and at or above this
+        elevation may be, under the same tests: a phone's tone curve leaves a clear sun a
+        clipped core of a few pixels (0.03–0.1 % of the photo's energy on tests/synthetic's
+        skies, tone-mapped). Such a core's energy rests on its sky's direct beam alone, and
+        below about 8° the beam-to-sky ratio of the clear sky swings more than ninefold with
+        a turbidity the photo does not show (Ineichen–Perez, TL 3 against 7), so lower
+        ones keep their clipped measure — a hazy sun at the horizon is not taken for a
+        clear one (docs/detect.md, "Clipped lights").
     sun_core_deg: a sun's added energy goes into a disc of this angular radius (at least
         one pixel) at :func:`sun_centre`, so that detection sees a compact, hard-shadow
         source.
@@ -140,6 +150,8 @@ class RecoverParams:
     sun_flat_min_gain: float = 73.0
     sun_flat_max_radius_deg: float = 4.2
     sun_flat_min_ring: float = 0.58
+    sun_small_min_share: float = 1e-4
+    sun_small_min_elevation_deg: float = 8.0
     sun_min_blue_sky: float = 0.4
     sun_min_sky_level: float = 0.2
     sun_sky_weight: float = 0.75
@@ -165,6 +177,8 @@ class RecoverParams:
         check_range("sun_flat_min_gain", self.sun_flat_min_gain, 1.0, None)
         check_range("sun_flat_max_radius_deg", self.sun_flat_max_radius_deg, 0.0, 180.0)
         check_range("sun_flat_min_ring", self.sun_flat_min_ring, 0.0, 1.0)
+        check_range("sun_small_min_share", self.sun_small_min_share, 0.0, 1.0)
+        check_range("sun_small_min_elevation_deg", self.sun_small_min_elevation_deg, -90.0, 90.0)
         check_range("sun_min_blue_sky", self.sun_min_blue_sky, 0.0, 1.0)
         check_range("sun_min_sky_level", self.sun_min_sky_level, 0.0, None)
         check_range("sun_sky_weight", self.sun_sky_weight, 0.0, 1.0)
@@ -267,31 +281,31 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     if params.method == "none" or not np.any(clipped >= BLOB_CLIPPED):
         return nothing
     small_image, small_clipped, small_valid = at_work_width(image, clipped, valid, params.work_width)
-    blobs = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid)
+    found = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid,
+                                      min_share=min(params.sun_small_min_share, MIN_MEASURED_SHARE))
              if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
+    blobs = [b for b in found if b.cues["log_energy_share"] >= math.log(MIN_MEASURED_SHARE)]
+    small = [b for b in found if b.cues["log_energy_share"] < math.log(MIN_MEASURED_SHARE) and b.elevation_deg >= params.sun_small_min_elevation_deg]
+    if not blobs and not small:
+        return nothing
+    omega_rows = row_solid_angles(h, w)
+    members, measured_rgb, measured, gains = _measured_and_gains(blobs, image, clipped, small_clipped.shape, omega_rows, params)
+    sun_index = None
+    if sun_above_horizon is not False and blobs:
+        top = int(np.argmax([g * m for g, m in zip(gains, measured, strict=True)]))  # only the most energetic blob can be the sun
+        sun_index = top if _is_sun(top, blobs, gains, measured, params, small_image, small_clipped, small_valid) else None
+    if sun_above_horizon is not False and sun_index is None and small:  # a sun's tone-mapped core, smaller than the prior's blobs
+        candidate = max(small, key=lambda s: predicted_log_gain(s, params.prior) + s.cues["log_energy_share"])
+        tried = _measured_and_gains(blobs + [candidate], image, clipped, small_clipped.shape, omega_rows, params)  # pixels owned once
+        if _is_sun(len(blobs), blobs + [candidate], tried[3], tried[2], params, small_image, small_clipped, small_valid):
+            sun_index, blobs, (members, measured_rgb, measured, gains) = len(blobs), blobs + [candidate], tried
     if not blobs:
         return nothing
-    members = _full_resolution_members(blobs, small_clipped.shape, clipped)
-    omega_rows = row_solid_angles(h, w)
-    measured_rgb = [np.sum(image[r, c].astype(np.float64) * omega_rows[r][:, None], axis=0) for r, c in members]
-    measured = [float(m @ LUMA_REC709) for m in measured_rgb]
-    gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
-    total = blobs[0].scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
-    energy = [g * m for g, m in zip(gains, measured, strict=True)]
-    sun_index = None
-    top = int(np.argmax(energy))  # only the most energetic blob can be the sun
-    b = blobs[top]
-    if (sun_above_horizon is not False and gains[top] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring and b.elevation_deg >= params.sun_min_elevation_deg
-            and energy[top] >= params.sun_min_share * total
-            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gains[top], params))
-            and blue_sky_cue(small_image, small_clipped, small_valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"]))
-            >= params.sun_min_blue_sky):
-        sun_index = top
     sun_gains: dict[str, float] = {}
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
         if sun_above_horizon is None:
-            gains[top], sun_gains = _sun_gain(small_image, b, gains[top], measured[top], params, small_valid)
+            gains[sun_index], sun_gains = _sun_gain(small_image, blobs[sun_index], gains[sun_index], measured[sun_index], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):
@@ -309,6 +323,29 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
                                   sky_gains=sun_gains if i == sun_index else {}))
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
+
+
+def _measured_and_gains(blobs: list[Blob], image: np.ndarray, clipped: np.ndarray, small_shape: tuple[int, int], omega_rows: np.ndarray,
+                        params: RecoverParams) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[np.ndarray], list[float], list[float]]:
+    """The blobs' full-resolution pixels, their measured RGB and luminance ``Σ L Ω`` and
+    the prior's gains ``clip(exp(log g − shrink), 1, max_gain)`` (:func:`recover_clipped`)."""
+    members = _full_resolution_members(blobs, small_shape, clipped)
+    measured_rgb = [np.sum(image[r, c].astype(np.float64) * omega_rows[r][:, None], axis=0) for r, c in members]
+    gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
+    return members, measured_rgb, [float(m @ LUMA_REC709) for m in measured_rgb], gains
+
+
+def _is_sun(index: int, blobs: list[Blob], gains: list[float], measured: list[float], params: RecoverParams,
+            image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None) -> bool:
+    """The sun test of :class:`RecoverParams` on ``blobs[index]``: its gain, ring, elevation,
+    share of the scene's estimated energy, falloff (or :func:`_flat_sun`) and the photo's
+    blue sky (``image``, ``clipped``, ``valid`` at the blobs' resolution)."""
+    b = blobs[index]
+    total = b.scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
+    return (gains[index] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring
+            and b.elevation_deg >= params.sun_min_elevation_deg and gains[index] * measured[index] >= params.sun_min_share * total
+            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gains[index], params))
+            and blue_sky_cue(image, clipped, valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"])) >= params.sun_min_blue_sky)
 
 
 def _flat_sun(blob: Blob, gain: float, params: RecoverParams) -> bool:

@@ -18,12 +18,13 @@ from envlight import io
 from envlight.blobs import (
     BLUE_OVER_RED,
     LOG_FLOOR,
+    MIN_MEASURED_SHARE,
     SKY_MIN_ELEVATION_DEG,
     blue_sky_share,
     clipped_blobs,
     ground_over_sky,
 )
-from envlight.capture import CAPTURES, UNSEEN_CAPTURES, CaptureParams, exposure_scale, photograph
+from envlight.capture import ALL_CAPTURES, CAPTURES, UNSEEN_CAPTURES, CaptureParams, exposure_scale, photograph
 from envlight.clipping import at_clip_level
 from envlight.detect import DetectParams, detect, luminance
 from envlight.effects import apply_effects
@@ -263,7 +264,8 @@ def test_bad_parameters_name_themselves() -> None:
                 {"sun_min_blue_sky": 1.5}, {"sun_sky_weight": -0.1}, {"sun_sky_weight": math.nan}, {"sun_linke_turbidity": 0.5},
                 {"sun_ground_albedo": -0.1}, {"sun_ground_albedo": 1.5}, {"sun_ground_albedo": math.nan},
                 {"sun_others_max_gain": 0.5}, {"sun_others_max_gain": math.nan}, {"sun_flat_min_gain": 0.5},
-                {"sun_flat_min_gain": math.inf}, {"sun_flat_max_radius_deg": -1.0}, {"sun_flat_min_ring": 1.5}):
+                {"sun_flat_min_gain": math.inf}, {"sun_flat_max_radius_deg": -1.0}, {"sun_flat_min_ring": 1.5},
+                {"sun_small_min_share": 1.5}, {"sun_small_min_share": math.nan}, {"sun_small_min_elevation_deg": 100.0}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             RecoverParams(**bad)  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="recover"):
@@ -840,3 +842,64 @@ def test_a_tone_mapped_sun_is_still_a_sun() -> None:
     assert sun["cues"]["log_falloff"] < RecoverParams().sun_min_falloff <= sun["cues"]["log_falloff"] + 0.1
     assert float(angular_distance_deg(np.asarray(sun["direction"]), key)) <= 3.0
     assert document["effects"]["shadows"]["mode"] == "hard"
+
+
+# A clear sun photographed through a tone curve clips only its core: 0.03-0.1 % of the
+# photo's energy, under the 0.1 % the prior is fitted on (MIN_MEASURED_SHARE). Measured
+# 2026-12-18 on these 256x512 skies: shares 4.8e-4 (55°, mean, tone-mapped 5.1e-4), 9.6e-4
+# (25°, mean, filmic) and 3.4e-4 (80°, geometric, filmic); placed 0.06-0.76° off; estimate
+# over truth 1.5-2.7 (the prior's held-out 1σ is e^1.47 = 4.3).
+SMALL_CORE_SUNS = [(25.0, "mean-filmic"), (55.0, "mean-tonemapped"), (55.0, "mean-filmic"), (80.0, "geometric-filmic")]
+
+
+@pytest.mark.parametrize("elevation, capture", SMALL_CORE_SUNS, ids=[f"{e:g}-{c}" for e, c in SMALL_CORE_SUNS])
+def test_a_tone_mapped_suns_small_core_is_still_a_sun(elevation: float, capture: str) -> None:
+    """The sun's clipped core is smaller than the prior's blobs, yet it is the sun, placed
+    within 1° with its energy within the prior's 1σ of the truth (the scene's exposed
+    radiance over the core) — and without ``sun_small_min_share`` the photo has no sun."""
+    scene, truth = sunny_scene(sun_elevation_deg=elevation)
+    photo, clipped = photo_of(scene, ALL_CAPTURES[capture])
+    (sun,) = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
+    assert sun.blob.cues["log_energy_share"] < math.log(MIN_MEASURED_SHARE)
+    assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), truth["direction"])) <= 1.0
+    h, w = scene.shape[:2]
+    true = float(np.sum(luminance(scene)[sun.blob.rows, sun.blob.cols] * row_solid_angles(h, w)[sun.blob.rows]))
+    true *= exposure_scale(scene, ALL_CAPTURES[capture])
+    assert abs(math.log(sun.gain * sun.irradiance_range[0] / true)) <= PRIOR.sigma
+    without = recover_clipped(photo, clipped, RecoverParams(sun_small_min_share=MIN_MEASURED_SHARE))
+    assert not [e for e in without.estimates if e.kind == "sun"]
+
+
+def test_a_small_core_near_the_horizon_keeps_its_clipped_measure() -> None:
+    """Below ``sun_small_min_elevation_deg`` (8°) a small core's energy would rest on a
+    beam-to-sky ratio the turbidity swings ninefold or more, so a sun at 5°, photographed
+    through the filmic curve (core 9.8e-4 of the photo's energy, measured 2026-12-18), is
+    left as it is; with the bound lowered the same core is the sun, within 1°."""
+    scene, truth = sunny_scene(sun_elevation_deg=5.0)
+    photo, clipped = photo_of(scene, ALL_CAPTURES["mean-filmic"])
+    assert recover_clipped(photo, clipped).estimates == ()
+    (sun,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_small_min_elevation_deg=-3.0)).estimates if e.kind == "sun"]
+    assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), truth["direction"])) <= 1.0
+    _, dni_3, dhi_3 = ineichen_perez(90.0 - RecoverParams().sun_small_min_elevation_deg, linke_turbidity=3.0)
+    _, dni_7, dhi_7 = ineichen_perez(90.0 - RecoverParams().sun_small_min_elevation_deg, linke_turbidity=7.0)
+    assert (dni_3 / dhi_3) / (dni_7 / dhi_7) > 8.0  # the bound's reason, at the bound
+
+
+def test_the_corpus_city_tone_mapped_gets_its_sun() -> None:
+    """The corpus city through Reinhard's curve under mean metering clips its sun to a core
+    of 7.1e-4 of the photo's energy (measured 2026-12-18): one hard-shadow key light within
+    3° of the HDR's sun (0.3° measured), where without the small-core path it had no sun."""
+    from conftest import CORPUS
+
+    from envlight.evaluate import EvalParams, dominant_source
+
+    truth = io.read_panorama(CORPUS / "city.exr").pixels
+    key, _, _ = dominant_source(truth, EvalParams())
+    linear = srgb_to_linear(photograph(truth, CAPTURES["mean-tonemapped"]) / np.float32(255.0))
+    panorama = io.Panorama.from_array(linear, kind="ldr", path="<city>")
+    document = detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]
+    (sun,) = [light for light in document["lights"] if light.get("kind") == "sun"]
+    assert float(angular_distance_deg(np.asarray(sun["direction"]), key)) <= 3.0
+    assert document["effects"]["shadows"]["mode"] == "hard"
+    without = DetectJob(images=False, read_metadata=False, recover=RecoverParams(sun_small_min_share=MIN_MEASURED_SHARE))
+    assert not [light for light in detect_panorama(panorama, without)[2]["lights"] if light.get("kind") == "sun"]

@@ -133,8 +133,9 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
 #: Each stage's revision, raised whenever its outputs change for the same input and
 #: parameters, so that a manifest written before re-runs that stage (2: partial photo
 #: spheres placed in their canvas, a crop not of the image's shape ignored, no sun below the
-#: horizon; detect 3: a recognised sun's ``direction_uncertainty_deg``).
-STAGE_REVISIONS = {"detect": 3, "pseudo_hdr": 2, "cubemap": 2}
+#: horizon; detect 3: a recognised sun's ``direction_uncertainty_deg``; detect 4: a sun's
+#: clipped core smaller than the prior's blobs can be the sun).
+STAGE_REVISIONS = {"detect": 4, "pseudo_hdr": 2, "cubemap": 2}
 
 
 def _stage_record(stage: str, limits: InputLimits) -> dict[str, object]:
