@@ -5,10 +5,8 @@ bright sky). :func:`clipped_blobs` finds them and measures, for each, what the u
 pixels still say — its size, the luminance just outside it and how fast that falls off,
 its elevation and centre — and, for the photo, its level, its ground against its sky and
 how much of its sky is blue: the cues (:data:`FEATURES`) from which
-:mod:`envlight.recover` predicts each blob's energy.
-
-Pure functions on the analysis image ``(H, W, 3) float32`` (linear light, clip level 1 for an
-8-bit photo) and its per-pixel clipped fraction ``(H, W)`` in [0, 1].
+:mod:`envlight.recover` predicts each blob's energy. Its inputs are recover's: the analysis
+image at clip level 1 and its clipped fraction.
 """
 
 from __future__ import annotations
