@@ -178,7 +178,7 @@ def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
     sky, its polarization and colour") puts several times more blue than red into it — and
     bright, one of the scene's main sources, while a ceiling, a wall, foliage or an overcast
     sky are not blue and a dark room's bluish shadows are not bright; a sun needs a sky
-    (:class:`RecoverParams`, ``sun_min_blue_sky``, ``sun_min_sky_level``). Domain: ``image``
+    (:class:`envlight.recover.RecoverParams`, ``sun_min_blue_sky``, ``sun_min_sky_level``). Domain: ``image``
     ``(H, W, 3)`` linear ≥ 0 (non-finite pixels count as not blue), ``clipped`` ``(H, W)`` in
     [0, 1] (pixels ≥ :data:`BLOB_CLIPPED` are not judged), ``valid`` optional ``(H, W)``
     bool, ``min_level`` ≥ 0, ``mean`` that solid-angle mean if the caller has it; range [0, 1],
@@ -204,7 +204,7 @@ def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
 
 
 def blue_sky_cue(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None, min_level: float = 0.0,
-               mean: float | None = None) -> float:
+                 mean: float | None = None) -> float:
     """:func:`blue_sky_share`, 0 where there is nothing to judge (no known, unclipped pixel
     above :data:`SKY_MIN_ELEVATION_DEG`: no sky in view) — the cue, and the sun test's."""
     return float(np.nan_to_num(blue_sky_share(image, clipped, valid, min_level=min_level, mean=mean)))

@@ -89,10 +89,10 @@ class RecoverParams:
         largest estimated energy qualifies, and only if that energy is at least
         ``sun_min_share`` of the scene's estimated total.
     sun_min_blue_sky: and only if at least this share of the photo's upper sky is blue
-        (:func:`blue_sky_share` at ``sun_min_sky_level``; 0 for a photo that shows no
+        (:func:`envlight.blobs.blue_sky_share` at ``sun_min_sky_level``; 0 for a photo that shows no
         unclipped sky above 15°): a sun, not a lamp, a window or a skylight seen from inside.
     sun_min_sky_level: and a blue pixel counts for that test only if its luminance is at least
-        this share of the photo's mean (``min_level`` of :func:`blue_sky_share`): a daylit sky is
+        this share of the photo's mean (``min_level`` of :func:`envlight.blobs.blue_sky_share`): a daylit sky is
         one of the scene's main sources, a dark room's bluish shadows are not a sky.
     sun_min_falloff: and only if the luminance outside it falls off (the log ratio of its
         first to its second ring, ``log_falloff``, at least this): an aureole, not the flat
@@ -108,10 +108,11 @@ class RecoverParams:
     sun_flat_min_ring: see ``sun_flat_min_gain``.
     sun_small_min_share, sun_small_min_elevation_deg: when no blob of the prior's
         (:data:`envlight.blobs.MIN_MEASURED_SHARE` of the photo's energy and more) is a sun,
-        the most energetic smaller blob from ``sun_small_min_share`` on and at or above this
-        elevation may be, under the same tests: a phone's tone curve leaves a clear sun a
-        clipped core of a few pixels (0.03–0.1 % of the photo's energy on tests/synthetic's
-        skies, tone-mapped). Such a core's energy rests on its sky's direct beam alone, and
+        the smaller blobs from ``sun_small_min_share`` on and at or above this elevation
+        take the same tests, brightest measured first, and the first to pass is the sun: a
+        phone's tone curve leaves a clear sun a clipped core of a few pixels (0.03–0.1 % of
+        the photo's energy on tests/synthetic's skies, tone-mapped). Such a core's energy
+        rests mostly on its sky's direct beam (:func:`_sun_gain`), and
         below about 8° the beam-to-sky ratio of the clear sky swings more than ninefold with
         a turbidity the photo does not show (Ineichen–Perez, TL 3 against 7), so lower
         ones keep their clipped measure — a hazy sun at the horizon is not taken for a
@@ -281,24 +282,31 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     if params.method == "none" or not np.any(clipped >= BLOB_CLIPPED):
         return nothing
     small_image, small_clipped, small_valid = at_work_width(image, clipped, valid, params.work_width)
-    found = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid,
-                                      min_share=min(params.sun_small_min_share, MIN_MEASURED_SHARE))
+    floor = MIN_MEASURED_SHARE if sun_above_horizon is False else min(params.sun_small_min_share, MIN_MEASURED_SHARE)
+    found = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid, min_share=floor)
              if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
     blobs = [b for b in found if b.cues["log_energy_share"] >= math.log(MIN_MEASURED_SHARE)]
     small = [b for b in found if b.cues["log_energy_share"] < math.log(MIN_MEASURED_SHARE) and b.elevation_deg >= params.sun_small_min_elevation_deg]
     if not blobs and not small:
         return nothing
+    from envlight.detect import label_regions
+
     omega_rows = row_solid_angles(h, w)
-    members, measured_rgb, measured, gains = _measured_and_gains(blobs, image, clipped, small_clipped.shape, omega_rows, params)
+    full_labels = None if clipped.shape == small_clipped.shape else label_regions(clipped >= BLOB_CLIPPED)  # labelled once
+    members, measured_rgb, measured, gains = _measured_and_gains(blobs, image, clipped, small_clipped.shape, full_labels, omega_rows, params)
     sun_index = None
+    sky = (small_image, small_clipped, small_valid)
+    total = (found[0].scene_energy if found else 0.0) + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # estimated
     if sun_above_horizon is not False and blobs:
         top = int(np.argmax([g * m for g, m in zip(gains, measured, strict=True)]))  # only the most energetic blob can be the sun
-        sun_index = top if _is_sun(top, blobs, gains, measured, params, small_image, small_clipped, small_valid) else None
-    if sun_above_horizon is not False and sun_index is None and small:  # a sun's tone-mapped core, smaller than the prior's blobs
-        candidate = max(small, key=lambda s: predicted_log_gain(s, params.prior) + s.cues["log_energy_share"])
-        tried = _measured_and_gains(blobs + [candidate], image, clipped, small_clipped.shape, omega_rows, params)  # pixels owned once
-        if _is_sun(len(blobs), blobs + [candidate], tried[3], tried[2], params, small_image, small_clipped, small_valid):
-            sun_index, blobs, (members, measured_rgb, measured, gains) = len(blobs), blobs + [candidate], tried
+        sun_index = top if _is_sun(blobs[top], gains[top], gains[top] * measured[top], total, params, *sky) else None
+    if sun_above_horizon is not False and sun_index is None:  # a sun's tone-mapped core, smaller than the prior's blobs
+        for candidate in small:  # brightest measured first; measured at the blobs' resolution
+            gain, measure = _prior_gain(candidate, params), float(np.dot(candidate.irradiance, LUMA_REC709))
+            if _is_sun(candidate, gain, gain * measure, total + (gain - 1.0) * measure, params, *sky):
+                tried = _measured_and_gains(blobs + [candidate], image, clipped, small_clipped.shape, full_labels, omega_rows, params)
+                sun_index, blobs, (members, measured_rgb, measured, gains) = len(blobs), blobs + [candidate], tried  # pixels owned once
+                break
     if not blobs:
         return nothing
     sun_gains: dict[str, float] = {}
@@ -325,26 +333,31 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     return RecoverResult(image=out, estimates=tuple(estimates), owner=owner)
 
 
-def _measured_and_gains(blobs: list[Blob], image: np.ndarray, clipped: np.ndarray, small_shape: tuple[int, int], omega_rows: np.ndarray,
+def _prior_gain(blob: Blob, params: RecoverParams) -> float:
+    """The prior's gain of a blob as :func:`recover_clipped` applies it,
+    ``clip(exp(log g − shrink), 1, max_gain)`` (:func:`predicted_log_gain`)."""
+    return min(max(math.exp(min(predicted_log_gain(blob, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain)
+
+
+def _measured_and_gains(blobs: list[Blob], image: np.ndarray, clipped: np.ndarray, small_shape: tuple[int, int],
+                        full_labels: tuple[np.ndarray, int] | None, omega_rows: np.ndarray,
                         params: RecoverParams) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[np.ndarray], list[float], list[float]]:
-    """The blobs' full-resolution pixels, their measured RGB and luminance ``Σ L Ω`` and
-    the prior's gains ``clip(exp(log g − shrink), 1, max_gain)`` (:func:`recover_clipped`)."""
-    members = _full_resolution_members(blobs, small_shape, clipped)
+    """The blobs' full-resolution pixels (:func:`_full_resolution_members`), their measured
+    RGB and luminance ``Σ L Ω`` and their :func:`_prior_gain`."""
+    members = _full_resolution_members(blobs, small_shape, clipped, full_labels)
     measured_rgb = [np.sum(image[r, c].astype(np.float64) * omega_rows[r][:, None], axis=0) for r, c in members]
-    gains = [min(max(math.exp(min(predicted_log_gain(b, params.prior) - params.shrink, 50.0)), 1.0), params.max_gain) for b in blobs]
-    return members, measured_rgb, [float(m @ LUMA_REC709) for m in measured_rgb], gains
+    return members, measured_rgb, [float(m @ LUMA_REC709) for m in measured_rgb], [_prior_gain(b, params) for b in blobs]
 
 
-def _is_sun(index: int, blobs: list[Blob], gains: list[float], measured: list[float], params: RecoverParams,
+def _is_sun(b: Blob, gain: float, energy: float, total: float, params: RecoverParams,
             image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None) -> bool:
-    """The sun test of :class:`RecoverParams` on ``blobs[index]``: its gain, ring, elevation,
-    share of the scene's estimated energy, falloff (or :func:`_flat_sun`) and the photo's
-    blue sky (``image``, ``clipped``, ``valid`` at the blobs' resolution)."""
-    b = blobs[index]
-    total = b.scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # after the estimate
-    return (gains[index] >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring
-            and b.elevation_deg >= params.sun_min_elevation_deg and gains[index] * measured[index] >= params.sun_min_share * total
-            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gains[index], params))
+    """The sun test of :class:`RecoverParams` on blob ``b`` of prior ``gain`` and estimated
+    ``energy``: its gain, ring, elevation, share of the scene's estimated ``total``, falloff
+    (or :func:`_flat_sun`) and the photo's blue sky (``image``, ``clipped``, ``valid`` at the
+    blobs' resolution)."""
+    return (gain >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring
+            and b.elevation_deg >= params.sun_min_elevation_deg and energy >= params.sun_min_share * total
+            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gain, params))
             and blue_sky_cue(image, clipped, valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"])) >= params.sun_min_blue_sky)
 
 
@@ -399,15 +412,17 @@ def _sky_gain(gains: dict[str, float]) -> float | None:
     return gains.get("ground_gain", gains.get("clear_sky_gain"))
 
 
-def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray,
+                             full_labels: tuple[np.ndarray, int] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each blob's pixels in the full-resolution ``clipped`` map: the connected components of
-    its clipped pixels that overlap the blob (found at ``small_shape``) most."""
+    its clipped pixels that overlap the blob (found at ``small_shape``) most;
+    ``full_labels``: :func:`envlight.detect.label_regions` of that map, if the caller has it."""
     from envlight.detect import label_regions
 
     h, w = clipped.shape
     if (h, w) == tuple(small_shape):
         return [(b.rows, b.cols) for b in blobs]
-    labels, count = label_regions(clipped >= BLOB_CLIPPED)
+    labels, count = full_labels if full_labels is not None else label_regions(clipped >= BLOB_CLIPPED)
     small = np.zeros(small_shape, dtype=np.int64)
     for i, b in enumerate(blobs, start=1):
         small[b.rows, b.cols] = i

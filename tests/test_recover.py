@@ -846,9 +846,9 @@ def test_a_tone_mapped_sun_is_still_a_sun() -> None:
 
 # A clear sun photographed through a tone curve clips only its core: 0.03-0.1 % of the
 # photo's energy, under the 0.1 % the prior is fitted on (MIN_MEASURED_SHARE). Measured
-# 2026-12-18 on these 256x512 skies: shares 4.8e-4 (55°, mean, tone-mapped 5.1e-4), 9.6e-4
-# (25°, mean, filmic) and 3.4e-4 (80°, geometric, filmic); placed 0.06-0.76° off; estimate
-# over truth 1.5-2.7 (the prior's held-out 1σ is e^1.47 = 4.3).
+# 2026-12-18 on these 256x512 skies, in the order below: shares 9.6e-4, 5.2e-4, 4.8e-4,
+# 3.4e-4 (6-43 pixels); placed 0.22°, 0.18°, 0.10°, 0.10° off; estimate over truth 2.26,
+# 1.49, 1.95, 2.43 (the prior's held-out 1σ is e^1.47 = 4.3).
 SMALL_CORE_SUNS = [(25.0, "mean-filmic"), (55.0, "mean-tonemapped"), (55.0, "mean-filmic"), (80.0, "geometric-filmic")]
 
 
@@ -870,6 +870,45 @@ def test_a_tone_mapped_suns_small_core_is_still_a_sun(elevation: float, capture:
     assert not [e for e in without.estimates if e.kind == "sun"]
 
 
+def test_a_small_core_beside_a_prior_sized_blob_is_the_sun_and_caps_the_other() -> None:
+    """A clipped patch on the ground (-20°, the prior's size, no sun below -3°) and the sun's
+    small core: the core is appended as the sun, the patch keeps its clipped measure
+    (``sun_others_max_gain``), and the sun's added energy lands in its disc, not on the patch.
+    ``sun_min_share`` is 0 here: the prior gives the patch 450× (a flat clipped blob in a
+    tone-mapped photo), which would outweigh the sun."""
+    scene, truth = sunny_scene(sun_elevation_deg=55.0)
+    capture = ALL_CAPTURES["mean-tonemapped"]
+    azimuth, elevation = _azimuth_elevation_deg()
+    patch = (np.abs(azimuth + 90.0) < 1.5) & (np.abs(elevation + 20.0) < 1.5)
+    scene[patch] = 6.0 / exposure_scale(scene, capture)  # 1.5× the tone curve's white point
+    photo, clipped = photo_of(scene, capture)
+    result = recover_clipped(photo, clipped, RecoverParams(sun_min_share=0.0))
+    kinds = [e.kind for e in result.estimates]
+    assert kinds == ["clipped", "sun"], kinds
+    other, sun = result.estimates
+    assert other.blob.cues["log_energy_share"] >= math.log(MIN_MEASURED_SHARE) > sun.blob.cues["log_energy_share"]
+    assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), truth["direction"])) <= 1.0
+    assert other.gain == RecoverParams().sun_others_max_gain
+    np.testing.assert_array_equal(result.image[patch], photo[patch])  # the patch kept as measured
+    assert int(np.sum(result.owner == 1)) == int(np.sum(clipped[patch] >= 0.5))
+
+
+def test_the_brightest_small_core_that_passes_is_the_sun() -> None:
+    """A second small clipped spot on the sky (1.3e-4 of the energy, whose prior gain, 7900,
+    is seven times the sun core's: the prior was not fitted that small) does not take the
+    sun's place: the cores take the sun test brightest measured first. With a place and time
+    that put the sun below the horizon neither is a sun."""
+    scene, truth = sunny_scene(sun_elevation_deg=55.0)
+    capture = ALL_CAPTURES["mean-tonemapped"]
+    azimuth, elevation = _azimuth_elevation_deg()
+    spot = (np.abs(azimuth - 120.0) < 0.5) & (np.abs(elevation - 30.0) < 0.5)
+    scene[spot] = 5.0 / exposure_scale(scene, capture)
+    photo, clipped = photo_of(scene, capture)
+    (sun,) = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
+    assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), truth["direction"])) <= 1.0
+    assert not [e for e in recover_clipped(photo, clipped, sun_above_horizon=False).estimates if e.kind == "sun"]
+
+
 def test_a_small_core_near_the_horizon_keeps_its_clipped_measure() -> None:
     """Below ``sun_small_min_elevation_deg`` (8°) a small core's energy would rest on a
     beam-to-sky ratio the turbidity swings ninefold or more, so a sun at 5°, photographed
@@ -882,7 +921,7 @@ def test_a_small_core_near_the_horizon_keeps_its_clipped_measure() -> None:
     assert float(angular_distance_deg(np.asarray(sun_centre(sun.blob)), truth["direction"])) <= 1.0
     _, dni_3, dhi_3 = ineichen_perez(90.0 - RecoverParams().sun_small_min_elevation_deg, linke_turbidity=3.0)
     _, dni_7, dhi_7 = ineichen_perez(90.0 - RecoverParams().sun_small_min_elevation_deg, linke_turbidity=7.0)
-    assert (dni_3 / dhi_3) / (dni_7 / dhi_7) > 8.0  # the bound's reason, at the bound
+    assert (dni_3 / dhi_3) / (dni_7 / dhi_7) > 8.0  # the bound's reason, at the bound (a check of the docs' figure)
 
 
 def test_the_corpus_city_tone_mapped_gets_its_sun() -> None:
