@@ -260,7 +260,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     columns, the resolution the prior was fitted at) gets the gain
     ``g = clip(exp(log g − shrink), 1, max_gain)`` of the prior (:func:`predicted_log_gain`).
     A blob's pixels (at full resolution) become ``L (1 + (g − 1) f)``, ``f`` their clipped
-    fraction — except a recognised sun (see :class:`RecoverParams`), whose gain also takes
+    fraction — except a recognised sun (see :class:`RecoverParams`; when no such blob is one,
+    a smaller blob may be, ``sun_small_min_share``, and joins the estimates last), whose gain also takes
     its sky's value (:func:`_sun_gain`, :func:`sun_sky_gains`): the share
     ``s = min(1, max((sun_disc_radius_deg / r)², (g_sky − 1) / (g − 1)))`` of its excess
     energy ``(g − 1) E_clip`` (at least the sky's direct beam, ``(g_sky − 1) E_clip``) goes,
@@ -296,7 +297,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     members, measured_rgb, measured, gains = _measured_and_gains(blobs, image, clipped, small_clipped.shape, full_labels, omega_rows, params)
     sun_index = None
     sky = (small_image, small_clipped, small_valid)
-    total = (found[0].scene_energy if found else 0.0) + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # estimated
+    total = found[0].scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # estimated
     if sun_above_horizon is not False and blobs:
         top = int(np.argmax([g * m for g, m in zip(gains, measured, strict=True)]))  # only the most energetic blob can be the sun
         sun_index = top if _is_sun(blobs[top], gains[top], gains[top] * measured[top], total, params, *sky) else None
