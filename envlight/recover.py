@@ -22,7 +22,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envlight.blobs import BLOB_CLIPPED, FEATURES, MAX_BLOB_SR, MIN_MEASURED_SHARE, Blob, blue_sky_cue, clipped_blobs
+from envlight.blobs import (
+    BLOB_CLIPPED,
+    BLUE_OVER_RED,
+    FEATURES,
+    MAX_BLOB_SR,
+    MIN_MEASURED_SHARE,
+    Blob,
+    blue_sky_cue,
+    clipped_blobs,
+)
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
     LUMA_REC709,
@@ -265,7 +274,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     its sky's value (:func:`_sun_gain`, :func:`sun_sky_gains`): the share
     ``s = min(1, max((sun_disc_radius_deg / r)², (g_sky − 1) / (g − 1)))`` of its excess
     energy ``(g − 1) E_clip`` (at least the sky's direct beam, ``(g_sky − 1) E_clip``) goes,
-    in the blob's colour, into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
+    in its colour (:func:`sun_colour`), into a disc of ``sun_core_deg`` at :func:`sun_centre`, the rest
     spread over the blob as above; the other blobs' gains are then at most
     ``sun_others_max_gain``. Energy: each blob's ``Σ L Ω`` becomes ``g E_clip`` (up to
     its partly clipped pixels). Domain: ``image`` ``(H, W, 3)`` finite ≥ 0 with clip level
@@ -326,7 +335,8 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
         if kind == "sun":
             core_rows, core_cols = _core_disc(sun_centre(blob), params.sun_core_deg, h, w)
             core_omega = float(np.sum(omega_rows[core_rows]))
-            out[core_rows, core_cols] += (share * (gain - 1.0) * measured_rgb[i] / max(core_omega, 1e-300)).astype(np.float32)
+            colour = sun_colour(image, rows, cols, omega_rows, measured_rgb[i])
+            out[core_rows, core_cols] += (share * (gain - 1.0) * colour / max(core_omega, 1e-300)).astype(np.float32)
             owner[core_rows, core_cols] = i + 1
         high = measured[i] * min(math.exp(math.log(gain) + params.range_sigmas * params.prior.sigma), params.max_gain)
         estimates.append(Estimate(blob=blob, kind=kind, gain=gain, irradiance_range=(measured[i], max(high, measured[i] * gain)),
@@ -360,6 +370,24 @@ def _is_sun(b: Blob, gain: float, energy: float, total: float, params: RecoverPa
             and b.elevation_deg >= params.sun_min_elevation_deg and energy >= params.sun_min_share * total
             and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gain, params))
             and blue_sky_cue(image, clipped, valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"])) >= params.sun_min_blue_sky)
+
+
+def sun_colour(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, omega_rows: np.ndarray, measured_rgb: np.ndarray) -> np.ndarray:
+    """The RGB in which a recognised sun's added energy goes into its disc: its blob's
+    measured ``Σ L Ω`` (``measured_rgb``, RGB) recoloured to the blob's pixels that are not
+    blue sky (blue ≤ :data:`envlight.blobs.BLUE_OVER_RED` × red, the blue-sky test's
+    criterion), at the same luminance. A sun's clipped core has lost its colour; the blob's
+    partly clipped rest is the sun's glare and, around a wide blob under a bright metering,
+    clipped blue sky, whose colour is the sky's, not the sun's (measured on the corpus,
+    docs/detect.md "Clipped lights"). The blob's own colour where every pixel is blue or the
+    rest has no luminance. Domain: ``image`` ``(H, W, 3)`` linear ≥ 0, ``rows``/``cols`` the
+    blob's pixels, ``omega_rows`` the rows' solid angles; range: RGB ≥ 0 of
+    ``measured_rgb``'s luminance."""
+    pixels = image[rows, cols].astype(np.float64)
+    not_blue = ~(pixels[:, 2] > BLUE_OVER_RED * pixels[:, 0])
+    rest = np.sum(pixels[not_blue] * omega_rows[rows[not_blue]][:, None], axis=0)
+    luma, target = float(rest @ LUMA_REC709), float(measured_rgb @ LUMA_REC709)
+    return rest * (target / luma) if luma > 0.0 and math.isfinite(luma) else np.asarray(measured_rgb, dtype=np.float64)
 
 
 def _flat_sun(blob: Blob, gain: float, params: RecoverParams) -> bool:

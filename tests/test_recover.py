@@ -37,7 +37,7 @@ from envlight.frame import (
     small_circle_centre,
 )
 from envlight.jobs import DetectJob, detect_panorama
-from envlight.recover import PRIOR, RecoverParams, recover_clipped, sun_centre
+from envlight.recover import PRIOR, RecoverParams, recover_clipped, sun_centre, sun_colour
 from envlight.solar import ineichen_perez
 from envlight.transfer import srgb_to_linear
 
@@ -942,3 +942,39 @@ def test_the_corpus_city_tone_mapped_gets_its_sun() -> None:
     assert document["effects"]["shadows"]["mode"] == "hard"
     without = DetectJob(images=False, read_metadata=False, recover=RecoverParams(sun_small_min_share=MIN_MEASURED_SHARE))
     assert not [light for light in detect_panorama(panorama, without)[2]["lights"] if light.get("kind") == "sun"]
+
+
+def test_a_suns_added_energy_takes_the_colour_of_its_blob_where_it_is_not_blue_sky() -> None:
+    """Under geometric metering +1 EV the synthetic sun's blob (13.9° radius) is clipped
+    blue sky around the sun: its measured colour reads blue / red 1.15 (2026-12-18), the
+    sun disc's is 0.92 (tests/synthetic.py). The energy added into the disc takes the colour
+    of the blob's pixels that are not blue (1.03 measured), nearer the sun's."""
+    from envlight.recover import _core_disc
+
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, CaptureParams("geometric", ev=1.0))
+    result = recover_clipped(photo, clipped)
+    (index,) = [i for i, e in enumerate(result.estimates) if e.kind == "sun"]
+    h, w = photo.shape[:2]
+    omega = row_solid_angles(h, w)[:, None, None]
+    blob = np.sum((photo * omega)[result.owner == index + 1], axis=0)
+    rows, cols = _core_disc(sun_centre(result.estimates[index].blob), RecoverParams().sun_core_deg, h, w)
+    added = np.sum(((result.image - photo) * omega)[rows, cols], axis=0)
+    assert blob[2] / blob[0] > 1.1 and added[2] / added[0] < BLUE_OVER_RED
+    assert abs(added[2] / added[0] - 0.92) < 0.5 * abs(blob[2] / blob[0] - 0.92)
+
+
+def test_sun_colour_drops_the_blue_sky_and_keeps_the_luminance() -> None:
+    omega_rows = np.ones(4)
+    rows, cols = np.array([0, 1, 2, 3]), np.array([0, 0, 0, 0])
+    image = np.zeros((4, 1, 3), np.float32)
+    image[:2, 0] = [1.0, 1.0, 1.0]  # white core
+    image[2:, 0] = [0.6, 0.9, 1.0]  # clipped blue sky (blue 1.67 x red)
+    measured = np.sum(image[rows, cols].astype(np.float64), axis=0)
+    colour = sun_colour(image, rows, cols, omega_rows, measured)
+    np.testing.assert_allclose(colour, np.full(3, float(measured @ LUMA_REC709)), rtol=rtol(np.float64))
+    # every pixel blue, or nothing with luminance, or not finite: the blob's own colour
+    for fill in ([0.6, 0.9, 1.0], [0.0, 0.0, 0.0], [math.nan, 1.0, 1.0]):
+        image[:] = fill
+        measured = np.nansum(image[rows, cols].astype(np.float64), axis=0)
+        np.testing.assert_array_equal(sun_colour(image, rows, cols, omega_rows, measured), measured)
