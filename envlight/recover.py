@@ -373,21 +373,29 @@ def _is_sun(b: Blob, gain: float, energy: float, total: float, params: RecoverPa
 
 
 def sun_colour(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, omega_rows: np.ndarray, measured_rgb: np.ndarray) -> np.ndarray:
-    """The RGB in which a recognised sun's added energy goes into its disc: its blob's
-    measured ``Σ L Ω`` (``measured_rgb``, RGB) recoloured to the blob's pixels that are not
+    """The RGB in which a recognised sun's added energy goes into its disc, at the luminance
+    of its blob's measured ``Σ L Ω`` (``measured_rgb``): ``q c + (1 − q) (1, 1, 1)``
+    times that luminance, ``c`` the colour (at luminance 1) of the blob's pixels that are not
     blue sky (blue ≤ :data:`envlight.blobs.BLUE_OVER_RED` × red, the blue-sky test's
-    criterion), at the same luminance. A sun's clipped core has lost its colour; the blob's
-    partly clipped rest is the sun's glare and, around a wide blob under a bright metering,
-    clipped blue sky, whose colour is the sky's, not the sun's (measured on the corpus,
-    docs/detect.md "Clipped lights"). The blob's own colour where every pixel is blue or the
-    rest has no luminance. Domain: ``image`` ``(H, W, 3)`` linear ≥ 0, ``rows``/``cols`` the
-    blob's pixels, ``omega_rows`` the rows' solid angles; range: RGB ≥ 0 of
-    ``measured_rgb``'s luminance."""
-    pixels = image[rows, cols].astype(np.float64)
+    criterion) and ``q`` their share of the blob's luminance. A sun's clipped core has lost
+    its colour (white, the photo's own neutral); the blob's partly clipped rest is the sun's
+    glare and, around a wide blob under a bright metering, clipped blue sky, whose colour is
+    the sky's, not the sun's (docs/detect.md "Clipped lights"); a few warm pixels in a blob of
+    blue sky weigh only their share. Domain: ``image`` ``(H, W, 3)`` linear ≥ 0 (negative
+    values count as 0), ``rows``/``cols`` the blob's pixels, ``omega_rows`` the rows' solid
+    angles; range: RGB ≥ 0, ``measured_rgb`` itself when its luminance is not a positive
+    finite number."""
+    target = float(np.asarray(measured_rgb, dtype=np.float64) @ LUMA_REC709)
+    if not (math.isfinite(target) and target > 0.0):
+        return np.asarray(measured_rgb, dtype=np.float64)
+    pixels = np.maximum(image[rows, cols].astype(np.float64), 0.0)
     not_blue = ~(pixels[:, 2] > BLUE_OVER_RED * pixels[:, 0])
     rest = np.sum(pixels[not_blue] * omega_rows[rows[not_blue]][:, None], axis=0)
-    luma, target = float(rest @ LUMA_REC709), float(measured_rgb @ LUMA_REC709)
-    return rest * (target / luma) if luma > 0.0 and math.isfinite(luma) else np.asarray(measured_rgb, dtype=np.float64)
+    luma = float(rest @ LUMA_REC709)
+    if not (math.isfinite(luma) and luma > 0.0):
+        return np.full(3, target)
+    share = min(luma / target, 1.0)
+    return (share * rest / luma + (1.0 - share)) * target
 
 
 def _flat_sun(blob: Blob, gain: float, params: RecoverParams) -> bool:

@@ -948,7 +948,8 @@ def test_a_suns_added_energy_takes_the_colour_of_its_blob_where_it_is_not_blue_s
     """Under geometric metering +1 EV the synthetic sun's blob (13.9° radius) is clipped
     blue sky around the sun: its measured colour reads blue / red 1.15 (2026-12-18), the
     sun disc's is 0.92 (tests/synthetic.py). The energy added into the disc takes the colour
-    of the blob's pixels that are not blue (1.03 measured), nearer the sun's."""
+    of the blob's pixels that are not blue, blended to neutral by their share (1.02
+    measured), nearer the sun's."""
     from envlight.recover import _core_disc
 
     scene, _ = sunny_scene()
@@ -960,21 +961,31 @@ def test_a_suns_added_energy_takes_the_colour_of_its_blob_where_it_is_not_blue_s
     blob = np.sum((photo * omega)[result.owner == index + 1], axis=0)
     rows, cols = _core_disc(sun_centre(result.estimates[index].blob), RecoverParams().sun_core_deg, h, w)
     added = np.sum(((result.image - photo) * omega)[rows, cols], axis=0)
-    assert blob[2] / blob[0] > 1.1 and added[2] / added[0] < BLUE_OVER_RED
+    assert blob[2] / blob[0] > 1.1 and added[2] / added[0] < 1.05
     assert abs(added[2] / added[0] - 0.92) < 0.5 * abs(blob[2] / blob[0] - 0.92)
 
 
-def test_sun_colour_drops_the_blue_sky_and_keeps_the_luminance() -> None:
-    omega_rows = np.ones(4)
-    rows, cols = np.array([0, 1, 2, 3]), np.array([0, 0, 0, 0])
-    image = np.zeros((4, 1, 3), np.float32)
-    image[:2, 0] = [1.0, 1.0, 1.0]  # white core
-    image[2:, 0] = [0.6, 0.9, 1.0]  # clipped blue sky (blue 1.67 x red)
-    measured = np.sum(image[rows, cols].astype(np.float64), axis=0)
+def test_sun_colour_weighs_the_not_blue_part_by_its_share_and_keeps_the_luminance() -> None:
+    """Reference by hand: two warm pixels (not blue) and two of clipped blue sky (blue 1.67 ×
+    red), rows of unequal solid angle; the result is ``q c + (1 − q)`` white at the blob's
+    luminance, ``c`` the warm part's colour at luminance 1, ``q`` its share."""
+    rows, cols = np.array([0, 1, 2, 3]), np.zeros(4, dtype=np.int64)
+    omega_rows = np.array([1.0, 2.0, 3.0, 4.0])
+    warm, blue = np.array([1.0, 0.8, 0.5]), np.array([0.6, 0.9, 1.0])
+    image = np.array([warm, warm, blue, blue], dtype=np.float32)[:, None, :]
+    y = np.array(LUMA_REC709)
+    measured = warm * 3.0 + blue * 7.0
+    q = (warm @ y) * 3.0 / (measured @ y)
+    expected = (q * warm / (warm @ y) + (1.0 - q)) * (measured @ y)
     colour = sun_colour(image, rows, cols, omega_rows, measured)
-    np.testing.assert_allclose(colour, np.full(3, float(measured @ LUMA_REC709)), rtol=rtol(np.float64))
-    # every pixel blue, or nothing with luminance, or not finite: the blob's own colour
-    for fill in ([0.6, 0.9, 1.0], [0.0, 0.0, 0.0], [math.nan, 1.0, 1.0]):
-        image[:] = fill
-        measured = np.nansum(image[rows, cols].astype(np.float64), axis=0)
+    np.testing.assert_allclose(colour, expected, rtol=rtol(np.float32))
+    assert float(colour @ y) == pytest.approx(float(measured @ y), rel=rtol(np.float32))
+    # every pixel blue: neutral at the blob's luminance; a warm speck weighs only its share
+    image[:] = blue
+    np.testing.assert_allclose(sun_colour(image, rows, cols, omega_rows, blue * 10.0), np.full(3, float(blue @ y) * 10.0), rtol=rtol(np.float32))
+    image[0, 0] = warm * 0.01
+    speck = sun_colour(image, rows, cols, omega_rows, blue * 9.0 + warm * 0.01)
+    assert speck[2] / speck[0] > 0.99  # near neutral, not the speck's orange (0.5)
+    # nothing with luminance, or not finite: the measure itself
+    for measured in (np.zeros(3), np.array([math.nan, 1.0, 1.0])):
         np.testing.assert_array_equal(sun_colour(image, rows, cols, omega_rows, measured), measured)
