@@ -503,7 +503,8 @@ def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int |
     crop's size at the canvas scale and pasted at (left, top), wrapping across the seam.
     ``analysis_width`` caps the canvas width (the crop is scaled with it), so a 16K-wide
     ``FullPanoWidthPixels`` does not cost a 16K canvas when detection runs at 2K.
-    ``pixels`` may have any number of channels (e.g. RGB + a clipped-fraction plane).
+    ``pixels`` ``(h, w)`` or ``(h, w, C)`` with at most 4 channels (OpenCV's area resize
+    takes no more at a non-integer ratio: place RGB and masks apart).
     Returns ``(canvas (H, W, C) float32, valid (H, W) bool)``; unknown pixels are 0 and
     ``valid`` False there.
     """

@@ -224,3 +224,19 @@ def test_the_sun_step_takes_the_estimates_ground_albedo() -> None:
     assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2)).sun_params().ground_albedo == 0.2
     assert DetectJob(recover=RecoverParams(sun_linke_turbidity=5.0)).sun_params().linke_turbidity == 5.0
     assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2), sun=SunParams(ground_albedo=0.3)).sun_params().ground_albedo == 0.3
+    # and detection uses them: a photo with place and time records the sun step's parameters
+    from datetime import datetime, timezone
+
+    from synthetic import sunny_scene
+
+    from envlight.capture import CaptureParams, photograph
+    from envlight.jobs import detect_panorama
+    from envlight.metadata import PhotoMetadata
+    from envlight.transfer import srgb_to_linear
+
+    photo = srgb_to_linear(photograph(sunny_scene()[0], CaptureParams("mean")) / np.float32(255.0))
+    metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=datetime(2023, 6, 21, 8, 0, tzinfo=timezone.utc),
+                             sources={"latitude": "override", "longitude": "override", "time_utc": "override"})
+    job = DetectJob(images=False, read_metadata=False, recover=RecoverParams(sun_ground_albedo=0.2, sun_linke_turbidity=5.0))
+    block = detect_panorama(io.Panorama.from_array(photo, kind="ldr", path="<sunny>"), job, metadata)[2]["sun"]
+    assert block["params"]["ground_albedo"] == 0.2 and block["params"]["linke_turbidity"] == 5.0

@@ -208,8 +208,32 @@ def test_place_in_canvas_wraps_the_seam_and_scales() -> None:
     assert canvas.shape == (20, 40, 3) and valid.sum() == 200
     assert valid[5:15, 30:].all() and valid[5:15, :10].all() and not valid[:5].any() and not valid[5:15, 10:30].any()
     np.testing.assert_allclose(canvas[valid], 1.0)
+    # columns that differ: the crop's first half lands left of the seam, its second half right of it
+    ramp = np.broadcast_to(np.arange(20, dtype=np.float32)[None, :, None], (10, 20, 3))
+    placed, _ = place_in_canvas(ramp, crop)
+    np.testing.assert_array_equal(placed[5:15, 30:], ramp[:, :10])
+    np.testing.assert_array_equal(placed[5:15, :10], ramp[:, 10:])
     small, small_valid = place_in_canvas(stored, crop, analysis_width=20)
     assert small.shape == (10, 20, 3) and small_valid.sum() == 50
+
+
+def test_a_scaled_partial_sphere_goes_through_hdr_and_run(tmp_path: Path) -> None:
+    """A 300×100 stored copy of a 270×90 crop of a 540×270 canvas (a non-integer area
+    resize): the pseudo-HDR's radiance and its masks are placed apart, so OpenCV's area
+    resize never sees more than 4 channels (packed into one 5-plane array it refused:
+    review 2026-12-18)."""
+    from envlight.cli import main
+
+    rgb = np.full((100, 300, 3), 120, np.uint8)
+    rgb[:, :20] = 255
+    path = write_jpeg(tmp_path / "scaled.jpg", rgb, xmp=gpano_xmp({
+        "FullPanoWidthPixels": 540, "FullPanoHeightPixels": 270, "CroppedAreaLeftPixels": 0, "CroppedAreaTopPixels": 90,
+        "CroppedAreaImageWidthPixels": 270, "CroppedAreaImageHeightPixels": 90}))
+    for args in (["hdr", str(path), "-o", str(tmp_path / "h.exr")], ["run", str(path), "-o", str(tmp_path / "run")]):
+        with pytest.raises(SystemExit) as ended:
+            main(["-q", *args])
+        assert ended.value.code == 0, args
+    assert (tmp_path / "h.exr").exists() and (tmp_path / "run" / "scaled" / "manifest.json").exists()
 
 
 def test_fill_unknown_uses_the_known_ambient_mean() -> None:
@@ -425,6 +449,11 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     del manifest["stages"]["detect"]["params"]["revision"]  # the detect stage's own revision: it alone re-runs
     manifest_path.write_text(json.dumps(manifest))
     code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
+    assert code == 0 and "ran detect" in err and "pseudo_hdr" not in err, err
+    import envlight.jobs.run
+
+    monkeypatch.setitem(envlight.jobs.run.STAGE_REVISIONS, "detect", envlight.jobs.run.STAGE_REVISIONS["detect"] + 1)
+    code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)  # a new detect revision: detect alone re-runs
     assert code == 0 and "ran detect" in err and "pseudo_hdr" not in err, err
     code, _, err = run_cli(["cubemap", str(near), "-o", str(tmp_path / "near_cube.exr")], capsys)
     assert code == 0, err

@@ -28,7 +28,6 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
     from envlight import io
     from envlight.jobs import detect_job, detect_panorama, read_for_detect
     from envlight.jobs.sphere import place_sphere, read_sphere
-    from envlight.metadata import PhotoMetadata
     from envlight.preview import PreviewParams, render_preview
 
     if width * height > MAX_PREVIEW_PIXELS:
@@ -45,8 +44,8 @@ def command(ctx: click.Context, panorama: str, output: str, lights_json: str | N
             rig_effects(document)
         except InputError as exc:
             raise click.BadParameter(f"{lights_json}: not a usable lights.json document ({exc})", param_hint="--lights") from None
-        sphere = read_sphere(panorama, job.limits, None if job.read_metadata else PhotoMetadata())[0].pixels
-    else:  # detected as detect does, rendered from every pixel
+        sphere = read_sphere(panorama, job.limits)[0].pixels
+    else:  # detected from a full decode (detect may decode a wide JPEG reduced), rendered from every pixel
         loaded, metadata = read_for_detect(panorama, job, full_resolution=True)
         _, _, document = detect_panorama(loaded, job, metadata)
         sphere = loaded.pixels if metadata.crop is None else place_sphere(loaded.pixels, metadata.crop)[0]

@@ -131,11 +131,8 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
 
 
 #: Each stage's revision, raised whenever its outputs change for the same input and
-#: parameters, so that a manifest written before re-runs that stage (2: partial photo
-#: spheres placed in their canvas, a crop not of the image's shape ignored, no sun below the
-#: horizon; detect 3: a recognised sun's ``direction_uncertainty_deg``; detect 4: a sun's
-#: clipped core smaller than the prior's blobs can be the sun; detect 5: a sun's disc in
-#: the colour of its blob's pixels that are not blue sky).
+#: parameters, so that a manifest written before re-runs that stage (CHANGES.md says which
+#: change raised which).
 STAGE_REVISIONS = {"detect": 5, "pseudo_hdr": 2, "cubemap": 2}
 
 

@@ -87,7 +87,7 @@ def sphere_limits(limits: InputLimits, crop: PanoCrop | None) -> InputLimits:
 
 
 def place_sphere(pixels: np.ndarray, crop: PanoCrop, analysis_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``pixels`` ``(h, w, C)`` (any channels) in the full canvas of ``crop``
+    """``pixels`` ``(h, w[, C ≤ 4])`` in the full canvas of ``crop``
     (:func:`envlight.metadata.place_in_canvas`: ``(canvas, valid)``, unknown pixels 0), at
     most :func:`canvas_width` wide."""
     return place_in_canvas(pixels, crop, analysis_width=canvas_width(crop, pixels.shape[:2], analysis_width))
