@@ -432,7 +432,8 @@ def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, param
     """A recognised sun's gain — the prior's ``gain`` and its sky's ``g_sky``
     (:func:`_sky_gain` of :func:`sun_sky_gains`) combined in log space with weight
     ``sun_sky_weight``, within ``[1, max_gain]`` — and the gains used, the prior's among them
-    (none, and the prior's gain kept, when the weight is 0 or the sky has nothing to scale)."""
+    (none, and the prior's gain kept, when the weight is 0, the sky has nothing to scale or its
+    ground reads no beam, :func:`_sky_gain`)."""
     if params.sun_sky_weight <= 0.0:
         return gain, {}
     gains = sun_sky_gains(image, blob, measured, linke_turbidity=params.sun_linke_turbidity, ground_albedo=params.sun_ground_albedo, valid=valid)
@@ -444,9 +445,15 @@ def _sun_gain(image: np.ndarray, blob: Blob, gain: float, measured: float, param
 
 
 def _sky_gain(gains: dict[str, float]) -> float | None:
-    """A sun's gain from its sky, ``g_sky``: the ground's where it reads, else the clear sky's
-    (None: neither, :func:`sun_sky_gains` had nothing to scale)."""
-    return gains.get("ground_gain", gains.get("clear_sky_gain"))
+    """A sun's gain from its sky, ``g_sky``: the ground's where it reads, else the clear sky's;
+    None where :func:`sun_sky_gains` had nothing to scale, or where the ground reads no beam
+    at all (gain 1: no brighter than the sky alone lights it — for a blob the sun test took
+    for a sun, a ground in shade or darkened by a tone curve's toe, a reading outside the
+    ground's model rather than a measured absence of the beam; the prior's gain then stands,
+    docs/detect.md "Clipped lights")."""
+    if "ground_gain" in gains:
+        return gains["ground_gain"] if gains["ground_gain"] > 1.0 else None
+    return gains.get("clear_sky_gain")
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray,

@@ -708,6 +708,22 @@ def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:
     assert bright.sky_gains["ground_gain"] > 2.0 * hazy.sky_gains["ground_gain"]
 
 
+def test_a_ground_that_reads_no_beam_leaves_the_sun_the_priors_gain() -> None:
+    """The sunny scene with its ground darkened fiftyfold (the sky alone would light it
+    brighter at the fitted albedo: a shaded ground, or one a tone curve's toe darkened): the
+    ground's reading, gain 1, says nothing of the beam, so the sun keeps the prior's gain
+    rather than collapsing towards 1 (the ACES-curve photos of hilly_terrain_01 and city,
+    docs/detect.md)."""
+    from envlight.recover import _prior_gain, sun_sky_gains
+
+    scene, _ = sunny_scene()
+    scene[scene.shape[0] // 2:] *= np.float32(0.02)
+    photo, clipped = photo_of(scene, MEAN)
+    (sun,) = [e for e in recover_clipped(photo, clipped).estimates if e.kind == "sun"]
+    assert sun_sky_gains(photo, sun.blob, 1.0)["ground_gain"] == 1.0
+    assert sun.gain == pytest.approx(_prior_gain(sun.blob, RecoverParams())) and sun.sky_gains == {}
+
+
 def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
     scene, _ = sunny_scene()
     photo, clipped = photo_of(scene, MEAN)
