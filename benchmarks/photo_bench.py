@@ -62,7 +62,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_prior, load_blobs  # noqa: E402
-from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, capture_names, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import ALL_CAPTURES, CAPTURES, exposure_scale, photograph  # noqa: E402
@@ -230,11 +230,11 @@ def main() -> None:
     if args.holdout:
         blobs = load_blobs(args.holdout)
     names = [s for s in args.scenes.split(",") if s] or list(scene_paths())
-    captures = [c for c in args.captures.split(",") if c]
+    captures = capture_names(parser, args.captures)
     methods = [m for m in args.methods.split(",") if m]
-    unknown = sorted(set(methods) - set(METHODS)) + sorted(set(captures) - set(ALL_CAPTURES))
+    unknown = sorted(set(methods) - set(METHODS))
     if unknown:
-        parser.error(f"unknown --methods/--captures {', '.join(unknown)}: methods are {', '.join(METHODS)}; captures {', '.join(ALL_CAPTURES)}")
+        parser.error(f"unknown --methods {', '.join(unknown)}: methods are {', '.join(METHODS)}")
     with tempfile.TemporaryDirectory() as tmp:
         defaults = RecoverParams()  # each value in its field's type (max_blobs=16 an int)
         overrides = {key: type(getattr(defaults, key))(value) for key, value in (item.split("=") for item in args.set if item)}

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -31,3 +32,15 @@ def resampled(pixels: np.ndarray, width: int) -> np.ndarray:
     if width < pixels.shape[1]:
         return area_downsample(pixels, width)
     return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_LINEAR)
+
+
+def capture_names(parser: argparse.ArgumentParser, value: str) -> list[str]:
+    """The ``--captures`` list (comma-separated :data:`envlight.capture.ALL_CAPTURES` names),
+    or the parser's error naming the unknown ones and the allowed values."""
+    from envlight.capture import ALL_CAPTURES
+
+    names = [name for name in value.split(",") if name]
+    unknown = sorted(set(names) - set(ALL_CAPTURES))
+    if unknown:
+        parser.error(f"unknown --captures {', '.join(unknown)}: captures are {', '.join(ALL_CAPTURES)}")
+    return names

@@ -14,7 +14,7 @@ irradiance) raw-clipped vs sky-model vs truth, and the diffuse-irradiance error
 without metadata. With pvlib's ``spa.py`` importable (``--pvlib DIR``), also the solar
 position differences of both built-in algorithms against SPA on random dates.
 
-    python benchmarks/sun_accuracy.py [--out DIR] [--rig adaptive|full] [--pvlib DIR] [--brackets]
+    python benchmarks/sun_accuracy.py [--out DIR] [--rig adaptive|full] [--captures mean,geometric] [--holdout BLOBS] [--pvlib DIR] [--brackets]
 
 ``--brackets``: only tagged −8…+2 EV brackets of the sunny scenes merged by ``envlight hdr``,
 detected with and without the metadata the merge carried (docs/sun.md, "Merged brackets").
@@ -23,6 +23,7 @@ detected with and without the metadata the merge carried (docs/sun.md, "Merged b
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from datetime import datetime, timedelta, timezone
@@ -35,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from envlight import io  # noqa: E402
-from envlight.capture import CaptureParams, photograph  # noqa: E402
+from envlight.capture import ALL_CAPTURES, photograph  # noqa: E402
 from envlight.detect import detect, luminance  # noqa: E402
 from envlight.evaluate import brute_force_irradiance, downsample_truth, fibonacci_normals, relative_rmse, rig_irradiance  # noqa: E402
 from envlight.frame import (  # noqa: E402
@@ -74,10 +75,11 @@ def time_for_elevation(elevation: float, half: str) -> datetime:
     raise RuntimeError(f"the sun never reaches {elevation:.2f}° at {PLACE} on {DATE.date()}")
 
 
-def phone_photo(hdr: np.ndarray) -> np.ndarray:
-    """The phone capture of envlight.capture (mean metering -> 0.18, clipped, sRGB 8-bit),
-    before the JPEG step (write_tagged_jpeg encodes it with the metadata)."""
-    return photograph(hdr, CaptureParams("mean", jpeg_quality=None))
+def phone_photo(hdr: np.ndarray, capture: str = "mean") -> np.ndarray:
+    """The phone capture of envlight.capture (``capture`` an ALL_CAPTURES name; "mean": mean
+    metering -> 0.18, clipped, sRGB 8-bit), before the JPEG step (write_tagged_jpeg encodes it
+    with the metadata)."""
+    return photograph(hdr, dataclasses.replace(ALL_CAPTURES[capture], jpeg_quality=None))
 
 
 def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: float) -> None:
@@ -104,10 +106,12 @@ def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: 
     Image.fromarray(rgb).save(path, quality=90, exif=exif, xmp=xmp)
 
 
-def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
+def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None, captures: tuple[str, ...] = ("mean",)) -> None:
+    from photo_bench import held_out_recover
+
     normals = fibonacci_normals(512)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows: dict[str, list[dict]] = {capture: [] for capture in captures}
     for name, half in SCENES.items():
         hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
         truth = brute_force_irradiance(downsample_truth(hdr), normals)
@@ -117,40 +121,40 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None) -> None:
         when = time_for_elevation(true_sun.elevation_deg, half)
         position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
         heading = (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
-        path = out / f"{name}.jpg"
-        write_tagged_jpeg(path, phone_photo(hdr), when, heading)
-        from photo_bench import held_out_recover
-
         recover = held_out_recover(blobs, name)
-        with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover)).document  # the sun step takes recover's (held-out) albedo
-        without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False, recover=recover)).document
-        suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
-        e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)
-        e_without = relative_rmse(rig_irradiance(without, normals), truth)
-        record = {"scene": name, "time_utc": when.isoformat(timespec="seconds"), "heading": round(heading, 2),
-                  "sun_elevation": round(true_sun.elevation_deg, 2), "suns": len(suns),
-                  "rmse_without": e_without, "rmse_with": e_with, "true_ratio": true_ratio}
-        if suns:
-            sun = suns[0]
-            sky = with_meta["sun"].get("sky_model", {}).get("sky_horizontal_irradiance")
-            sky_y = float(np.dot(sky, LUMA_REC709)) if sky else float("nan")
-            measured = sun.get("irradiance_measured", sun["irradiance"])
-            record.update(
-                angle=float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))),
-                compass_error=(sun["compass_azimuth_deg"] - position.azimuth_deg + 180.0) % 360.0 - 180.0,
-                raw_ratio=float(np.dot(measured, LUMA_REC709)) / sky_y,
-                model_ratio=float(np.dot(sun["irradiance"], LUMA_REC709)) / sky_y,
-                # the region the prediction matched (or, when it matched none, the image's own sun)
-                detected_angle=float(angular_distance_deg(np.asarray(with_meta["sun"].get("detected_direction", sun["direction"])),
-                                                          np.asarray(true_sun.direction))),
-                source=sun.get("irradiance_source"), status=with_meta["sun"].get("status"),
-            )
-        rows.append(record)
-        print(record, flush=True)
-    mean_with = float(np.mean([r["rmse_with"] for r in rows]))
-    mean_without = float(np.mean([r["rmse_without"] for r in rows]))
-    print(f"mean diffuse-irradiance error: without metadata {mean_without:.4f}, with {mean_with:.4f} "
-          f"({100 * (1 - mean_with / mean_without):+.1f} % reduction)")
+        for capture in captures:
+            path = out / f"{name}-{capture}.jpg"
+            write_tagged_jpeg(path, phone_photo(hdr, capture), when, heading)
+            with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover)).document  # the sun step takes recover's (held-out) albedo
+            without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False, recover=recover)).document
+            suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
+            e_with = relative_rmse(rig_irradiance(with_meta, normals), truth)
+            e_without = relative_rmse(rig_irradiance(without, normals), truth)
+            record = {"scene": name, "capture": capture, "time_utc": when.isoformat(timespec="seconds"), "heading": round(heading, 2),
+                      "sun_elevation": round(true_sun.elevation_deg, 2), "suns": len(suns),
+                      "rmse_without": e_without, "rmse_with": e_with, "true_ratio": true_ratio}
+            if suns:
+                sun = suns[0]
+                sky = with_meta["sun"].get("sky_model", {}).get("sky_horizontal_irradiance")
+                sky_y = float(np.dot(sky, LUMA_REC709)) if sky else float("nan")
+                measured = sun.get("irradiance_measured", sun["irradiance"])
+                record.update(
+                    angle=float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))),
+                    compass_error=(sun["compass_azimuth_deg"] - position.azimuth_deg + 180.0) % 360.0 - 180.0,
+                    raw_ratio=float(np.dot(measured, LUMA_REC709)) / sky_y,
+                    model_ratio=float(np.dot(sun["irradiance"], LUMA_REC709)) / sky_y,
+                    # the region the prediction matched (or, when it matched none, the image's own sun)
+                    detected_angle=float(angular_distance_deg(np.asarray(with_meta["sun"].get("detected_direction", sun["direction"])),
+                                                              np.asarray(true_sun.direction))),
+                    source=sun.get("irradiance_source"), status=with_meta["sun"].get("status"),
+                )
+            rows[capture].append(record)
+            print(record, flush=True)
+    for capture, done in rows.items():
+        mean_with = float(np.mean([r["rmse_with"] for r in done]))
+        mean_without = float(np.mean([r["rmse_without"] for r in done]))
+        print(f"{capture}: mean diffuse-irradiance error: without metadata {mean_without:.4f}, with {mean_with:.4f} "
+              f"({100 * (1 - mean_with / mean_without):+.1f} % reduction)")
 
 
 def against_spa(pvlib_dir: str, count: int = 2000) -> None:
@@ -244,6 +248,7 @@ def main() -> None:
     parser.add_argument("--pvlib", help="a folder containing pvlib/spa.py (e.g. an unpacked pvlib wheel)")
     parser.add_argument("--rig", default="adaptive", choices=["adaptive", "full"], help="envlight detect --rig")
     parser.add_argument("--brackets", action="store_true", help="only the tagged −8…+2 EV brackets merged by envlight hdr")
+    parser.add_argument("--captures", default="mean", help="envlight.capture.ALL_CAPTURES names, comma-separated")
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
                         help="photos detected with the clipped-light prior fitted on the other scenes (clip_prior_fit's blob collection (--cache))")
     args = parser.parse_args()
@@ -252,8 +257,9 @@ def main() -> None:
         brackets(Path(args.out), args.rig)
         return
     from clip_prior_fit import load_blobs
+    from scenes import capture_names
 
-    scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None)
+    scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None, tuple(capture_names(parser, args.captures)))
     if args.pvlib:
         against_spa(args.pvlib)
 

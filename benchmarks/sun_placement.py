@@ -52,7 +52,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from clip_prior_fit import load_blobs  # noqa: E402
 from photo_bench import held_out_recover  # noqa: E402
-from scenes import SUN_SCENES, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, capture_names, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.blobs import BLOB_CLIPPED, CONTOUR_LUMINANCE, Blob  # noqa: E402
@@ -222,15 +222,13 @@ def main() -> int:
     parser.add_argument("--methods", default="shipped,gradient,widest-row")
     parser.add_argument("--synthetic", action="store_true", help="the synthetic skies of tests/synthetic.py instead of the corpus")
     args = parser.parse_args()
-    unknown = sorted(set(args.captures.split(",")) - set(ALL_CAPTURES))
-    if unknown:
-        parser.error(f"unknown --captures {', '.join(unknown)}: captures are {', '.join(ALL_CAPTURES)}")
+    captures = capture_names(parser, args.captures)
     blobs = load_blobs(args.holdout) if args.holdout else None
     methods = args.methods.split(",")
     angles: dict[str, list[float]] = {m: [] for m in methods}
     stated: list[float] = []
     print("| scene | capture | " + " | ".join(methods) + " | stated uncertainty |\n|---|---|" + "---|" * (len(methods) + 1))
-    for name, key, capture, image, clipped, params in (synthetic_cases() if args.synthetic else corpus_cases(args, blobs)):
+    for name, key, capture, image, clipped, params in (synthetic_cases() if args.synthetic else corpus_cases(captures, blobs)):
         suns = [e.blob for e in recover_clipped(image, clipped, params).estimates if e.kind == "sun"]
         if not suns:
             print(f"| {name} | {capture} | " + " | ".join("no sun" for _ in methods) + " | |")
@@ -253,7 +251,7 @@ def main() -> int:
     return 0
 
 
-def corpus_cases(args: argparse.Namespace, blobs: dict[str, np.ndarray] | None):
+def corpus_cases(captures: list[str], blobs: dict[str, np.ndarray] | None):
     """(name, the truth's source direction, capture, analysis image, clipped map, params) of every corpus case."""
     paths = scene_paths()
     with tempfile.TemporaryDirectory() as folder:
@@ -264,7 +262,7 @@ def corpus_cases(args: argparse.Namespace, blobs: dict[str, np.ndarray] | None):
             if key is None:
                 continue
             params = held_out_recover(blobs, name) or RecoverParams()
-            for capture in args.captures.split(","):
+            for capture in captures:
                 file = tmp / f"{name}-{capture}.png"
                 io.write_image(file, photograph(truth, ALL_CAPTURES[capture]))
                 image, clipped = analysis_image(io.read_panorama(file, analysis_width=2048).pixels, 2048, clip_level=1.0)
