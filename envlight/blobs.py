@@ -168,6 +168,12 @@ SKY_MIN_ELEVATION_DEG = 15.0
 BLUE_OVER_RED = 1.15
 
 
+def is_blue_sky(rgb: np.ndarray) -> np.ndarray:
+    """Whether linear RGB pixels ``(..., 3)`` are blue sky: blue above :data:`BLUE_OVER_RED`
+    × red (Rayleigh scattering, :func:`blue_sky_share`); NaN compares False (not blue)."""
+    return rgb[..., 2] > BLUE_OVER_RED * rgb[..., 0]
+
+
 def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None = None, *, min_level: float = 0.0,
                    mean: float | None = None) -> float:
     """The share of the photo's upper sky that is blue: over the known, unclipped pixels above
@@ -194,7 +200,7 @@ def blue_sky_share(image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | N
         return math.nan
     sky = image[above]
     with np.errstate(invalid="ignore"):
-        blue = sky[..., 2] > BLUE_OVER_RED * sky[..., 0]
+        blue = is_blue_sky(sky)
         if min_level > 0.0:
             if mean is None:
                 luma = np.nan_to_num(image.astype(np.float64) @ LUMA_REC709, nan=0.0, posinf=0.0)

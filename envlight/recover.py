@@ -17,20 +17,22 @@ Pure functions on the analysis image ``(H, W, 3) float32`` (linear light, clip l
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from envlight.blobs import (
     BLOB_CLIPPED,
-    BLUE_OVER_RED,
     FEATURES,
     MAX_BLOB_SR,
     MIN_MEASURED_SHARE,
     Blob,
     blue_sky_cue,
     clipped_blobs,
+    is_blue_sky,
 )
 from envlight.errors import ParameterError, check_choice, check_range
 from envlight.frame import (
@@ -110,9 +112,10 @@ class RecoverParams:
         is compact (radius ≤ ``sun_flat_max_radius_deg``) and its ring bright (``log_ring1`` ≥
         log ``sun_flat_min_ring``): a phone's tone curve flattens a sun's aureole, but its
         small clipped core still holds a tiny share of its energy and the sky just outside it
-        stays near the clip. Each bound is the geometric mean of the nearest true value (the
-        corpus's two flat-ringed tone-mapped suns) and false one (NOT_SUNS of
-        tests/test_recover.py), measured 2026-12-18; docs/detect.md "Clipped lights" lists them.
+        stays near the clip. The radius and ring bounds are the geometric means of the nearest
+        true value (the corpus's two flat-ringed tone-mapped suns) and false one (NOT_SUNS of
+        tests/test_recover.py), measured 2026-12-18; the gain's is a margin below the suns
+        that those two leave unexercised (docs/detect.md "Clipped lights").
     sun_flat_max_radius_deg: see ``sun_flat_min_gain``.
     sun_flat_min_ring: see ``sun_flat_min_gain``.
     sun_small_min_share, sun_small_min_elevation_deg: when no blob of the prior's
@@ -292,7 +295,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     if params.method == "none" or not np.any(clipped >= BLOB_CLIPPED):
         return nothing
     small_image, small_clipped, small_valid = at_work_width(image, clipped, valid, params.work_width)
-    floor = MIN_MEASURED_SHARE if sun_above_horizon is False else min(params.sun_small_min_share, MIN_MEASURED_SHARE)
+    floor = MIN_MEASURED_SHARE if sun_above_horizon is False else min(params.sun_small_min_share, MIN_MEASURED_SHARE)  # no small core then
     found = [b for b in clipped_blobs(small_image, small_clipped, max_blobs=params.max_blobs, valid=small_valid, min_share=floor)
              if b.solid_angle_sr <= MAX_BLOB_SR and b.surrounded]
     blobs = [b for b in found if b.cues["log_energy_share"] >= math.log(MIN_MEASURED_SHARE)]
@@ -305,15 +308,20 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     full_labels = None if clipped.shape == small_clipped.shape else label_regions(clipped >= BLOB_CLIPPED)  # labelled once
     members, measured_rgb, measured, gains = _measured_and_gains(blobs, image, clipped, small_clipped.shape, full_labels, omega_rows, params)
     sun_index = None
-    sky = (small_image, small_clipped, small_valid)
+
+    @functools.cache
+    def sky_is_blue() -> bool:  # the photo's verdict, worked out once and only if a blob gets that far
+        return blue_sky_cue(small_image, small_clipped, small_valid, params.sun_min_sky_level,
+                            math.exp(found[0].cues["log_scene_mean"])) >= params.sun_min_blue_sky
+
     total = found[0].scene_energy + sum((g - 1.0) * m for g, m in zip(gains, measured, strict=True))  # estimated
     if sun_above_horizon is not False and blobs:
         top = int(np.argmax([g * m for g, m in zip(gains, measured, strict=True)]))  # only the most energetic blob can be the sun
-        sun_index = top if _is_sun(blobs[top], gains[top], gains[top] * measured[top], total, params, *sky) else None
-    if sun_above_horizon is not False and sun_index is None:  # a sun's tone-mapped core, smaller than the prior's blobs
+        sun_index = top if _is_sun(blobs[top], gains[top], gains[top] * measured[top], total, params, sky_is_blue) else None
+    if sun_index is None:  # a sun's tone-mapped core, smaller than the prior's blobs (none below the horizon: the floor)
         for candidate in small:  # brightest measured first; measured at the blobs' resolution
             gain, measure = _prior_gain(candidate, params), float(np.dot(candidate.irradiance, LUMA_REC709))
-            if _is_sun(candidate, gain, gain * measure, total + (gain - 1.0) * measure, params, *sky):
+            if _is_sun(candidate, gain, gain * measure, total + (gain - 1.0) * measure, params, sky_is_blue):
                 tried = _measured_and_gains(blobs + [candidate], image, clipped, small_clipped.shape, full_labels, omega_rows, params)
                 sun_index, blobs, (members, measured_rgb, measured, gains) = len(blobs), blobs + [candidate], tried  # pixels owned once
                 break
@@ -360,16 +368,14 @@ def _measured_and_gains(blobs: list[Blob], image: np.ndarray, clipped: np.ndarra
     return members, measured_rgb, [float(m @ LUMA_REC709) for m in measured_rgb], [_prior_gain(b, params) for b in blobs]
 
 
-def _is_sun(b: Blob, gain: float, energy: float, total: float, params: RecoverParams,
-            image: np.ndarray, clipped: np.ndarray, valid: np.ndarray | None) -> bool:
+def _is_sun(b: Blob, gain: float, energy: float, total: float, params: RecoverParams, sky_is_blue: Callable[[], bool]) -> bool:
     """The sun test of :class:`RecoverParams` on blob ``b`` of prior ``gain`` and estimated
     ``energy``: its gain, ring, elevation, share of the scene's estimated ``total``, falloff
-    (or :func:`_flat_sun`) and the photo's blue sky (``image``, ``clipped``, ``valid`` at the
-    blobs' resolution)."""
+    (or :func:`_flat_sun`), and last the photo's blue sky (``sky_is_blue()``: the same for
+    every blob of a photo)."""
     return (gain >= params.sun_min_gain and math.exp(b.cues["log_ring1"]) >= params.sun_min_ring
             and b.elevation_deg >= params.sun_min_elevation_deg and energy >= params.sun_min_share * total
-            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gain, params))
-            and blue_sky_cue(image, clipped, valid, params.sun_min_sky_level, math.exp(b.cues["log_scene_mean"])) >= params.sun_min_blue_sky)
+            and (b.cues["log_falloff"] >= params.sun_min_falloff or _flat_sun(b, gain, params)) and sky_is_blue())
 
 
 def sun_colour(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, omega_rows: np.ndarray, measured_rgb: np.ndarray) -> np.ndarray:
@@ -389,7 +395,7 @@ def sun_colour(image: np.ndarray, rows: np.ndarray, cols: np.ndarray, omega_rows
     if not (math.isfinite(target) and target > 0.0):
         return np.asarray(measured_rgb, dtype=np.float64)
     pixels = np.maximum(image[rows, cols].astype(np.float64), 0.0)
-    not_blue = ~(pixels[:, 2] > BLUE_OVER_RED * pixels[:, 0])
+    not_blue = ~is_blue_sky(pixels)
     rest = np.sum(pixels[not_blue] * omega_rows[rows[not_blue]][:, None], axis=0)
     luma = float(rest @ LUMA_REC709)
     if not (math.isfinite(luma) and luma > 0.0):

@@ -1002,6 +1002,13 @@ def test_sun_colour_weighs_the_not_blue_part_by_its_share_and_keeps_the_luminanc
     image[0, 0] = warm * 0.01
     speck = sun_colour(image, rows, cols, omega_rows, blue * 9.0 + warm * 0.01)
     assert speck[2] / speck[0] > 0.99  # near neutral, not the speck's orange (0.5)
+    # the criterion's edge (blue 1.14 × red is not blue sky, 1.16 × is) and a negative value (as 0)
+    edge = np.array([[1.0, 1.0, 1.14], [1.0, 1.0, 1.16], [1.0, 1.0, -0.5], [0.6, 0.9, 1.0]], dtype=np.float32)[:, None, :]
+    rest = edge[0, 0].astype(np.float64) * 1.0 + np.array([1.0, 1.0, 0.0]) * 3.0  # rows 0 and 2 (at 0)
+    measured = np.sum(np.maximum(edge[:, 0].astype(np.float64), 0.0) * omega_rows[:, None], axis=0)
+    q = (rest @ y) / (measured @ y)
+    np.testing.assert_allclose(sun_colour(edge, rows, cols, omega_rows, measured), (q * rest / (rest @ y) + (1.0 - q)) * (measured @ y),
+                               rtol=rtol(np.float32))
     # nothing with luminance, or not finite: the measure itself
     for measured in (np.zeros(3), np.array([math.nan, 1.0, 1.0])):
         np.testing.assert_array_equal(sun_colour(image, rows, cols, omega_rows, measured), measured)
