@@ -1,11 +1,14 @@
 """Sun step on tagged LDR photo spheres made from the corpus's sunny HDRs (docs/sun.md).
 
-For each sun scene (city, sunrise, sunset) the HDR is the truth. A consistent place and
-time are invented: at PLACE on DATE, the UTC time when the sun's apparent elevation equals
-the HDR sun's (morning for city/sunrise, evening for sunset), and the heading that puts the
-sun's compass azimuth on the HDR sun's column. The "phone photo" is the HDR auto-exposed to
-mid-grey (solid-angle mean luminance → 0.18), clipped at 1, sRGB-encoded 8-bit JPEG (q 90),
-tagged with EXIF GPS + DateTimeOriginal/OffsetTimeOriginal and GPano XMP.
+For each sun scene (city, sunrise, sunset; ``--scenes`` takes any of scenes.SUN_SCENES,
+the train ones from ../shared) the HDR is the truth. A consistent place and time are
+invented: at the first of PLACES where the sun gets that high on DATE (Paris, else Aswan
+for the near-zenith suns), the UTC time when the sun's apparent elevation equals the HDR
+sun's (evening for sunset, else morning), and the heading that puts the sun's compass
+azimuth on the HDR sun's column. The "phone photo" is the HDR photographed by
+envlight.capture (``--captures``; default "mean": mean luminance → 0.18, clipped at 1),
+sRGB-encoded 8-bit JPEG at the capture's quality (q 90 unless it says otherwise), tagged
+with EXIF GPS + DateTimeOriginal/OffsetTimeOriginal and GPano XMP.
 
 Printed per scene: sun label count, angle of the labelled sun to the true (HDR) sun, its
 compass-azimuth error, the sun/sky ratio (sun irradiance / sky diffuse horizontal
@@ -14,7 +17,7 @@ irradiance) raw-clipped vs sky-model vs truth, and the diffuse-irradiance error
 without metadata. With pvlib's ``spa.py`` importable (``--pvlib DIR``), also the solar
 position differences of both built-in algorithms against SPA on random dates.
 
-    python benchmarks/sun_accuracy.py [--out DIR] [--rig adaptive|full] [--captures mean,geometric] [--holdout BLOBS] [--pvlib DIR] [--brackets]
+    python benchmarks/sun_accuracy.py [--out DIR] [--rig adaptive|full] [--captures mean,geometric] [--scenes all|city,...] [--holdout BLOBS] [--pvlib DIR] [--brackets]
 
 ``--brackets``: only tagged −8…+2 EV brackets of the sunny scenes merged by ``envlight hdr``,
 detected with and without the metadata the merge carried (docs/sun.md, "Merged brackets").
@@ -47,16 +50,19 @@ from envlight.frame import (  # noqa: E402
 from envlight.jobs import DetectJob, detect_file  # noqa: E402
 from envlight.solar import sky_horizontal_irradiance, solar_position  # noqa: E402
 
-SCENES = {"city": "morning", "sunrise": "morning", "sunset": "evening"}
-PLACE = (48.8566, 2.3522, 35.0)  # Paris: lat, lon, altitude (m)
+SCENES = ("city", "sunrise", "sunset")  # the repository's sun scenes (fixtures/corpus)
+EVENING = ("sunset",)  # the others are given a morning
+#: lat, lon, altitude (m): Paris; Aswan (24.09 N, June's noon sun 89.4° up) for the suns Paris never reaches
+PLACES = ((48.8566, 2.3522, 35.0), (24.0889, 32.8998, 194.0))
 DATE = datetime(2024, 6, 21, tzinfo=timezone.utc)
 OFFSET = timezone(timedelta(hours=2))  # CEST
 
 
-def time_for_elevation(elevation: float, half: str) -> datetime:
-    """UTC time on DATE at PLACE when the apparent solar elevation crosses ``elevation``
-    while rising (morning) or setting (evening): minute scan, then bisection."""
-    lat, lon, alt = PLACE
+def time_for_elevation(elevation: float, half: str, place: tuple[float, float, float]) -> datetime | None:
+    """UTC time on DATE at ``place`` when the apparent solar elevation crosses ``elevation``
+    while rising (morning) or setting (evening): minute scan, then bisection; None if the
+    sun never gets that high there."""
+    lat, lon, alt = place
     el = lambda t: solar_position(t, lat, lon, altitude_m=alt).elevation_deg  # noqa: E731
     times = [DATE + timedelta(minutes=m) for m in range(0, 24 * 60)]
     values = [el(t) - elevation for t in times]
@@ -72,20 +78,31 @@ def time_for_elevation(elevation: float, half: str) -> datetime:
                 else:
                     hi = mid
             return lo
-    raise RuntimeError(f"the sun never reaches {elevation:.2f}° at {PLACE} on {DATE.date()}")
+    return None
+
+
+def place_and_time(elevation: float, name: str) -> tuple[tuple[float, float, float], datetime]:
+    """The first of PLACES where the sun reaches ``elevation`` on DATE, and the UTC time it does."""
+    half = "evening" if name in EVENING else "morning"
+    for place in PLACES:
+        when = time_for_elevation(elevation, half, place)
+        if when is not None:
+            return place, when
+    raise RuntimeError(f"the sun never reaches {elevation:.2f}° at any of {PLACES} on {DATE.date()}")
 
 
 def phone_photo(hdr: np.ndarray, capture: str = "mean") -> np.ndarray:
     """The phone capture of envlight.capture (``capture`` an ALL_CAPTURES name; "mean": mean
     metering -> 0.18, clipped, sRGB 8-bit), before the JPEG step (write_tagged_jpeg encodes it
-    with the metadata)."""
+    with the metadata, at the capture's quality)."""
     return photograph(hdr, dataclasses.replace(ALL_CAPTURES[capture], jpeg_quality=None))
 
 
-def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: float) -> None:
+def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: float, place: tuple[float, float, float],
+                      quality: int = 90) -> None:
     from PIL import Image
 
-    lat, lon, alt = PLACE
+    lat, lon, alt = place
     local = when_utc.astimezone(OFFSET)
     exif = Image.Exif()
     gps = exif.get_ifd(0x8825)
@@ -103,28 +120,31 @@ def write_tagged_jpeg(path: Path, rgb: np.ndarray, when_utc: datetime, heading: 
         f'GPano:CroppedAreaImageWidthPixels="{w}" GPano:CroppedAreaImageHeightPixels="{h}" '
         'GPano:CroppedAreaLeftPixels="0" GPano:CroppedAreaTopPixels="0"/></rdf:RDF></x:xmpmeta>'
     ).encode()
-    Image.fromarray(rgb).save(path, quality=90, exif=exif, xmp=xmp)
+    Image.fromarray(rgb).save(path, quality=quality, exif=exif, xmp=xmp)
 
 
-def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None, captures: tuple[str, ...] = ("mean",)) -> None:
+def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None, captures: tuple[str, ...] = ("mean",),
+           names: tuple[str, ...] = SCENES) -> None:
     from photo_bench import held_out_recover
+    from scenes import scene_paths
 
     normals = fibonacci_normals(512)
     out.mkdir(parents=True, exist_ok=True)
     rows: dict[str, list[dict]] = {capture: [] for capture in captures}
-    for name, half in SCENES.items():
-        hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
+    paths = scene_paths()
+    for name in names:
+        hdr = io.read_panorama(paths[name]).pixels
         truth = brute_force_irradiance(downsample_truth(hdr), normals)
         hdr_result = detect(hdr)
         true_sun = hdr_result.lights[0]
         true_ratio = true_sun.irradiance_luminance / float(np.dot(sky_horizontal_irradiance(hdr, hdr_result.labels == true_sun.label), LUMA_REC709))
-        when = time_for_elevation(true_sun.elevation_deg, half)
-        position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
+        place, when = place_and_time(true_sun.elevation_deg, name)
+        position = solar_position(when, place[0], place[1], altitude_m=place[2])
         heading = (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
         recover = held_out_recover(blobs, name)
         for capture in captures:
             path = out / f"{name}-{capture}.jpg"
-            write_tagged_jpeg(path, phone_photo(hdr, capture), when, heading)
+            write_tagged_jpeg(path, phone_photo(hdr, capture), when, heading, place, ALL_CAPTURES[capture].jpeg_quality or 90)
             with_meta = detect_file(path, None, DetectJob(rig=rig, recover=recover)).document  # the sun step takes recover's (held-out) albedo
             without = detect_file(path, None, DetectJob(rig=rig, read_metadata=False, recover=recover)).document
             suns = [light for light in with_meta["lights"] if light.get("kind") == "sun"]
@@ -154,7 +174,12 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None, captures
         mean_with = float(np.mean([r["rmse_with"] for r in done]))
         mean_without = float(np.mean([r["rmse_without"] for r in done]))
         print(f"{capture}: mean diffuse-irradiance error: without metadata {mean_without:.4f}, with {mean_with:.4f} "
-              f"({100 * (1 - mean_with / mean_without):+.1f} % reduction)")
+              f"({100 * (1 - mean_with / mean_without):+.1f} % reduction); median {np.median([r['rmse_without'] for r in done]):.4f} "
+              f"-> {np.median([r['rmse_with'] for r in done]):.4f}")
+    if len(rows) > 1:
+        every = [r for done in rows.values() for r in done]
+        print(f"all {len(every)} photos: mean {np.mean([r['rmse_without'] for r in every]):.4f} -> {np.mean([r['rmse_with'] for r in every]):.4f}, "
+              f"median {np.median([r['rmse_without'] for r in every]):.4f} -> {np.median([r['rmse_with'] for r in every]):.4f}")
 
 
 def against_spa(pvlib_dir: str, count: int = 2000) -> None:
@@ -204,19 +229,19 @@ def brackets(out: Path, rig: str = "adaptive") -> None:
           "| sun region clipped | clipped share of its energy | HDR sun ÷ clear sky |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     errors: dict[str, list[float]] = {"without": [], "with": []}
-    for name, half in SCENES.items():
+    for name in SCENES:
         hdr = io.read_panorama(ROOT / "fixtures" / "corpus" / f"{name}.exr").pixels
         truth = brute_force_irradiance(downsample_truth(hdr), normals)
         true_sun = detect(hdr).lights[0]
-        when = time_for_elevation(true_sun.elevation_deg, half)
-        position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
+        place, when = place_and_time(true_sun.elevation_deg, name)
+        position = solar_position(when, place[0], place[1], altitude_m=place[2])
         heading = (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
         for base, scale in (("mid-grey", hdr_stage.mid_grey_scale(hdr)), ("unit", 1.0)):
             frames, times = hdr_stage.simulate_bracket(hdr, evs, scale=scale)
             paths = []
             for ev, frame in zip(evs, frames):
                 paths.append(out / f"{name}_{base}_{ev:+d}.jpg")
-                write_tagged_jpeg(paths[-1], frame, when, heading)
+                write_tagged_jpeg(paths[-1], frame, when, heading, place)
             merged = out / f"{name}_{base}_merged.exr"
             subprocess.run([sys.executable, "-m", "envlight", "hdr", *map(str, paths), "-o", str(merged), "--no-mask",
                             "--exposure-times", ",".join(f"{t:.9g}" for t in times)], check=True, stderr=subprocess.DEVNULL)
@@ -249,6 +274,7 @@ def main() -> None:
     parser.add_argument("--rig", default="adaptive", choices=["adaptive", "full"], help="envlight detect --rig")
     parser.add_argument("--brackets", action="store_true", help="only the tagged −8…+2 EV brackets merged by envlight hdr")
     parser.add_argument("--captures", default="mean", help="envlight.capture.ALL_CAPTURES names, comma-separated")
+    parser.add_argument("--scenes", default=",".join(SCENES), help="scenes.SUN_SCENES names, comma-separated, or 'all'")
     parser.add_argument("--holdout", type=Path, metavar="BLOBS_NPZ",
                         help="photos detected with the clipped-light prior fitted on the other scenes (clip_prior_fit's blob collection (--cache))")
     args = parser.parse_args()
@@ -257,9 +283,12 @@ def main() -> None:
         brackets(Path(args.out), args.rig)
         return
     from clip_prior_fit import load_blobs
-    from scenes import capture_names
+    from scenes import SUN_SCENES, capture_names
 
-    scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None, tuple(capture_names(parser, args.captures)))
+    names = SUN_SCENES if args.scenes == "all" else tuple(args.scenes.split(","))
+    if set(names) - set(SUN_SCENES):
+        parser.error(f"unknown --scenes {', '.join(sorted(set(names) - set(SUN_SCENES)))}: sun scenes are {', '.join(SUN_SCENES)} or all")
+    scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None, tuple(capture_names(parser, args.captures)), names)
     if args.pvlib:
         against_spa(args.pvlib)
 

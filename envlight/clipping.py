@@ -134,6 +134,12 @@ def surround_luminance(luma: np.ndarray, labels: np.ndarray, light: Light) -> fl
     return float(np.sum(luma[window] * omega) / np.sum(omega))
 
 
+def _main_label(added: np.ndarray, covered: np.ndarray) -> int:
+    """The label (from 1) of the light holding most of an estimate's ``added`` energy per
+    label, or, where it added none (gain 1), covering most of its pixels' solid angle."""
+    return int(np.argmax(added if float(np.max(added)) > 0.0 else covered)) + 1
+
+
 def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverResult, measured_luma: np.ndarray, luma: np.ndarray) -> list[Light]:
     """Mark the lights (regions ``labels``, detected on ``recovered.image``) that hold
     estimated energy: ``irradiance_source`` "estimated", ``irradiance_range`` ``(low, high)``
@@ -142,7 +148,9 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     the estimate's upper bound; for an estimate that kept the clipped measure, gain 1, the
     light's energy times its range's factor), the dominant estimate's ``cues`` (its gain among them, and
     a sun's ``prior_gain``, ``clear_sky_gain`` and ``ground_gain`` when they were combined) and
-    ``kind`` "sun" for a recognised sun's light, with ``direction_uncertainty_deg`` its
+    ``kind`` "sun" for a recognised sun's light — the one light that holds most of the sun's
+    added energy (its disc; the rest of its blob, where detection cut it into other lights,
+    is estimated light, not more suns) — with ``direction_uncertainty_deg`` its
     blob's equivalent angular radius (the sun is inside the clipped region it was placed in);
     a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
@@ -159,6 +167,7 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     pairs = labels.ravel()[changed] * owners + recovered.owner.ravel()[changed]
     share = np.bincount(pairs, weights=added, minlength=(count + 1) * owners).reshape(count + 1, owners)
     cover = np.bincount(pairs, weights=omega_rows[changed // w], minlength=(count + 1) * owners).reshape(count + 1, owners)
+    sun_labels = {_main_label(share[1:, i + 1], cover[1:, i + 1]) for i, e in enumerate(recovered.estimates) if e.kind == "sun" and count}
     out = []
     for light in lights:
         by_owner = share[light.label, 1:]
@@ -171,14 +180,14 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
         estimate = recovered.estimates[int(np.argmax(by_owner))]
         value = light.irradiance_luminance
         measured = float(low[light.label])
-        if estimate.kind == "sun":  # the sun's light stands for its whole blob: the blob's clipped measure
+        sun = estimate.kind == "sun" and light.label in sun_labels
+        if sun:  # the sun's light stands for its whole blob: the blob's clipped measure
             measured = min(max(measured, estimate.irradiance_range[0]), value)
         low_e, high_e = estimate.irradiance_range
         if estimate.gain > 1.0:
             high = measured + (value - measured) * max((high_e - low_e) / max(estimate.gain * low_e - low_e, 1e-300), 1.0)
         else:  # kept at its clipped measure: the estimate's own factor of uncertainty
             high = value * high_e / max(low_e, 1e-300)
-        sun = estimate.kind == "sun"
         out.append(replace(light, irradiance_source="estimated", kind="sun" if sun else light.kind,
                            irradiance_range=(measured, high), cues=estimate.blob.cues | {"gain": estimate.gain} | estimate.sky_gains,
                            direction_uncertainty_deg=estimate.blob.radius_deg if sun else None))

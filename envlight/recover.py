@@ -134,8 +134,7 @@ class RecoverParams:
         source.
     sun_sky_weight: a recognised sun's log gain is ``(1 − w) log g + w log g_sky``, ``w``
         this, ``g_sky`` its gain from the sky (:func:`sun_sky_gains`: the ground's, else the
-        clear sky's; two estimates of one sun combined in log space — with place and time
-        :func:`envlight.sun.cross_check` weighs them equally); 0: the prior alone.
+        clear sky's; two estimates of one sun combined in log space); 0: the prior alone.
     sun_linke_turbidity: the Linke turbidity of that clear sky (2 very clear, 3 typical).
     sun_ground_albedo: the ground's albedo in the direct beam read from the ground
         (:func:`envlight.solar.ground_direct_ratio`; fitted,
@@ -284,10 +283,10 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     1, ``clipped`` ``(H, W)`` in [0, 1], ``valid`` an optional ``(H, W)`` bool map of known
     pixels (:func:`clipped_blobs`); an image with nothing clipped is returned as is.
     ``sun_above_horizon``: None when the photo's place and time are unknown; else whether
-    they put the sun above the horizon. True: the sun step (:func:`envlight.sun.apply_sun`)
-    brings the sky in at the sun's true position, so a recognised sun keeps the prior's gain
-    here (one sky per sun). False: no blob is the sun (a twilight glow, a lamp or the moon),
-    each keeps the prior's gain.
+    they put the sun above the horizon. None or True: as above (with place and time the sun
+    step, :func:`envlight.sun.apply_sun`, keeps this estimate and records its sky model's
+    beside it, :func:`envlight.sun.cross_check`). False: no blob is the sun (a twilight
+    glow, a lamp or the moon), each keeps the prior's gain.
     """
     h, w = clipped.shape
     owner = np.zeros((h, w), dtype=np.int32)
@@ -330,8 +329,7 @@ def recover_clipped(image: np.ndarray, clipped: np.ndarray, params: RecoverParam
     sun_gains: dict[str, float] = {}
     if sun_index is not None:  # the rest of a sunny photo's clipped areas: sky, clouds, sunlit surfaces
         gains = [g if i == sun_index else min(g, params.sun_others_max_gain) for i, g in enumerate(gains)]
-        if sun_above_horizon is None:
-            gains[sun_index], sun_gains = _sun_gain(small_image, blobs[sun_index], gains[sun_index], measured[sun_index], params, small_valid)
+        gains[sun_index], sun_gains = _sun_gain(small_image, blobs[sun_index], gains[sun_index], measured[sun_index], params, small_valid)
     out = np.array(image, dtype=np.float32, copy=True)
     estimates = []
     for i, (blob, gain, (rows, cols)) in enumerate(zip(blobs, gains, members, strict=True)):

@@ -114,9 +114,8 @@ class SunParams:
     min_clipped_fraction: the sky-model energy replaces the measured one only when at least
         this share of the sun region is clipped (LDR), and only if it is larger. A light
         whose energy the clipped-light estimate already gave (``irradiance_source:
-        "estimated"``, envlight.recover) always takes the combination of the two,
-        ``sqrt(E_estimate · E_sky)`` (:func:`cross_check`), its range's lower bound as
-        ``E_clip``, whatever its clipped share and even below the estimate. In a merged
+        "estimated"``, envlight.recover) keeps it, the sky model's value (its range's lower
+        bound as ``E_clip``) recorded beside it (:func:`cross_check`). In a merged
         bracket (``apply_sun(merged=True)``) any pixel clipped in every frame counts: the
         region is grown far beyond the clipped core there (HDR growth), so its clipped share
         is small (1–17 % for the corpus suns at −8 EV) while the core, 21–53 % of the
@@ -247,10 +246,8 @@ def apply_sun(
        (``"clear-sky"``), in the sun region's chromaticity, used only if above ``E_clip``
        (``irradiance_source: "sky-model"``; :func:`sky_model_irradiance`, :func:`_sun_energy`).
        A sun the clipped-light estimate already gave energy to (``irradiance_source:
-       "estimated"``) takes ``sqrt(E_estimate · E_sky)`` instead, cross-checked
-       (:func:`cross_check`); with place and time the estimate holds no clear sky of its
-       own (:func:`envlight.jobs.photo.detect_photo` passes ``sun_above_horizon`` to
-       :func:`envlight.recover.recover_clipped`), so the sky enters once, at the sun's true position.
+       "estimated"``, its sky's direct beam in its disc) keeps that energy; the sky model's
+       value is recorded beside it (:func:`cross_check`).
 
     ``labels``/``image``: the analysis-resolution label map and image the lights came from.
     ``clip_level``: where the image saturates (an LDR photo's clip level, or with ``merged``
@@ -382,9 +379,9 @@ def _predicted_direction(sun: Any, position: SolarPosition, heading: float | Non
 
 def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarray | None, position: SolarPosition,
                 params: SunParams, *, altitude_m: float, clip_level: float | None, merged: bool) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Phase 3: a clipped sun's irradiance from the sky model (:func:`sky_model_irradiance`),
-    cross-checked with (and combined with) :mod:`envlight.recover`'s estimate when the light
-    carries one (:func:`cross_check`). Returns the changes to the sun light and the record."""
+    """Phase 3: a clipped sun's irradiance from the sky model (:func:`sky_model_irradiance`);
+    a light that carries :mod:`envlight.recover`'s estimate keeps it, the sky model's value
+    recorded beside it (:func:`cross_check`). Returns the changes to the sun light and the record."""
     lower_bound = sun.clipped_fraction > 0.0 if merged else sun.clipped_fraction >= params.min_clipped_fraction
     lower_bound = lower_bound or sun.irradiance_source == "estimated"  # its energy was estimated from clipped pixels
     if clip_level is None or not lower_bound:
@@ -408,10 +405,9 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
         return {}, found
     model.update(dni_over_dhi=round_sig(dni / dhi, 5), clear_sky_irradiance=round_sig(dni / dhi * sky_y),
                  upper_irradiance=round_sig(upper), clipped_irradiance=round_sig(lower))
-    if prior is not None:  # two estimates of one sun: cross-checked, combined in log space
-        found["cross_check"] = cross_check(prior, sun.irradiance_range, energy)
-        energy = math.sqrt(prior * energy)
-    if not (energy > sun.irradiance_luminance or prior is not None):
+    if prior is not None:  # two estimates of one sun: the image's is kept, the disagreement recorded
+        return {}, found | {"cross_check": cross_check(prior, sun.irradiance_range, energy)}
+    if not energy > sun.irradiance_luminance:
         return {}, found
     changes = {"irradiance": tuple(float(c) for c in colour / colour_y * energy), "irradiance_source": "sky-model"}
     return changes, found | {"irradiance_source": "sky-model", "irradiance_measured": [round_sig(c) for c in sun.irradiance]}
@@ -420,14 +416,18 @@ def _sun_energy(sun: Any, image: np.ndarray, labels: np.ndarray, valid: np.ndarr
 def cross_check(prior: float, prior_range: tuple[float, float] | None, sky_model: float) -> dict[str, Any]:
     """The record comparing a sun's two energy estimates: ``prior`` (luminance irradiance from
     the image's cues, :mod:`envlight.recover`, with its ``[low, high]`` range) and
-    ``sky_model`` (from place and time, :func:`sky_model_irradiance`). Their ratio, whether
-    the sky model falls inside the prior's range, and the combined value used, the geometric
-    mean ``sqrt(prior · sky_model)`` (equal weights in log space). Domain: both > 0."""
+    ``sky_model`` (from place and time, :func:`sky_model_irradiance`): their ratio, whether
+    the sky model falls inside the prior's range, and the value used — the image's, which
+    already holds its sky's direct beam (:func:`envlight.recover.recover_clipped`).
+    Combining the two, ``sqrt(prior · sky_model)``, pulled the estimate towards the clipped
+    measure (``sky_model`` is at most ``sqrt(E_clip · E_up)``): on the 8 sun scenes × 13
+    captures, held out, tagged photos scored 0.250 against 0.178 without their metadata
+    (docs/accuracy.md "Sun and metadata"). Domain: both > 0."""
     low, high = prior_range if prior_range is not None else (prior, prior)
     return {
         "prior_irradiance": round_sig(prior), "prior_range": [round_sig(low), round_sig(high)], "sky_model_irradiance": round_sig(sky_model),
         "sky_model_over_prior": round_sig(sky_model / prior, 4) if prior > 0.0 else None,
-        "agree": bool(low <= sky_model <= high), "used": "geometric mean of the two", "irradiance": round_sig(math.sqrt(prior * sky_model)),
+        "agree": bool(low <= sky_model <= high), "used": "the image's estimate", "irradiance": round_sig(prior),
     }
 
 

@@ -662,8 +662,8 @@ def test_a_sunny_photo_keeps_its_other_clipped_areas_measured() -> None:
 def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> None:
     """The sun's disc (``sun_core_deg`` around :func:`sun_centre`) receives at least the
     sky's direct beam, ``(g_sky − 1) E_clip`` (or all the excess when the sun's gain is below
-    its sky's), beyond the geometric share ``(10° / r)²``; with the sky's weight 0, or with
-    place and time (the sun step sets the light's energy), that share only. Geometric metering +1 EV: a
+    its sky's), beyond the geometric share ``(10° / r)²``, with place and time as without; with the sky's weight 0 that
+    share only. Geometric metering +1 EV: a
     blob of 22° / 14° radius (measured), whose geometric share alone, 0.20 / 0.51, would leave
     most of the beam spread."""
     from envlight.recover import _core_disc, sun_sky_gains
@@ -690,7 +690,7 @@ def test_a_suns_disc_holds_at_least_its_skys_direct_beam(elevation: float) -> No
     assert share < 0.6 and min(beam, sun.gain - 1.0) > 1.5 * share * (sun.gain - 1.0)  # the beam is more than that share
     assert geometric == pytest.approx(share * (alone.gain - 1.0) * low, rel=0.1) and not alone.sky_gains
     placed, sun_placed = disc_excess(RecoverParams(), sun_above_horizon=True)
-    assert placed == pytest.approx(share * (sun_placed.gain - 1.0) * low, rel=0.1) and not sun_placed.sky_gains
+    assert placed == pytest.approx(excess, rel=rtol(np.float32)) and sun_placed.sky_gains == sun.sky_gains
 
 
 def test_a_hazy_sun_gets_its_gain_from_the_ground() -> None:
@@ -734,8 +734,8 @@ def test_a_sun_combines_the_prior_and_its_sky_in_log_space() -> None:
     assert sun.gain == pytest.approx(prior_gain ** (1.0 - weight) * sky**weight, rel=rtol(np.float64))
     (alone,) = [e for e in recover_clipped(photo, clipped, RecoverParams(sun_sky_weight=0.0)).estimates if e.kind == "sun"]
     assert not alone.sky_gains and alone.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
-    (placed,) = [e for e in recover_clipped(photo, clipped, sun_above_horizon=True).estimates if e.kind == "sun"]  # the sun step brings the sky
-    assert not placed.sky_gains and placed.gain == pytest.approx(prior_gain, rel=rtol(np.float64))
+    (placed,) = [e for e in recover_clipped(photo, clipped, sun_above_horizon=True).estimates if e.kind == "sun"]  # the sun step keeps it
+    assert placed.sky_gains == sun.sky_gains and placed.gain == pytest.approx(sun.gain, rel=rtol(np.float64))
     assert all(not e.sky_gains for e in recover_clipped(photo, clipped).estimates if e.kind != "sun")
     panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
     key = next(light for light in detect_panorama(panorama, DetectJob(images=False, read_metadata=False))[2]["lights"] if light.get("kind") == "sun")
@@ -1012,3 +1012,29 @@ def test_sun_colour_weighs_the_not_blue_part_by_its_share_and_keeps_the_luminanc
     # nothing with luminance, or not finite: the measure itself
     for measured in (np.zeros(3), np.array([math.nan, 1.0, 1.0])):
         np.testing.assert_array_equal(sun_colour(image, rows, cols, omega_rows, measured), measured)
+
+
+def test_a_suns_blob_cut_into_several_lights_is_one_sun() -> None:
+    """A sun estimate whose spread part detection cuts into a second light (here a patch of
+    the sunny photo's sky, 60° from the sun, given to the sun's estimate by hand): only the
+    light holding most of the sun's added energy, its disc, is ``kind: "sun"``; the other is
+    estimated light. Before this, each light the sun's estimate owned was a sun (the corpus
+    sunset as a tagged q 75 photo had three)."""
+    from envlight.frame import direction_to_pixel
+
+    scene, true_direction = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    recovered = recover_clipped(photo, clipped)
+    ((index, sun),) = [(i, e) for i, e in enumerate(recovered.estimates) if e.kind == "sun"]
+    h, w = clipped.shape
+    u, v = direction_to_pixel(np.asarray(sun_centre(sun.blob)), w, h)
+    rows, cols = slice(int(v) - 3, int(v) + 3), np.arange(int(u) + w // 6, int(u) + w // 6 + 6) % w  # 60° round in azimuth
+    image, owner = recovered.image.copy(), recovered.owner.copy()
+    image[rows, cols] = np.float32(20.0)
+    owner[rows, cols] = index + 1
+    result = detect(photo, DetectParams(), clip_level=1.0, clipped=clipped, recovered=replace(recovered, image=image, owner=owner))
+    owned = [light for light in result.lights if light.irradiance_source == "estimated"]
+    assert len(owned) >= 2  # the patch is a light of its own, holding the sun's estimate
+    (key,) = [light for light in result.lights if light.kind == "sun"]
+    assert angular_distance_deg(np.asarray(key.direction), np.asarray(sun_centre(sun.blob))) < 2.0
+    assert key.irradiance_luminance == max(light.irradiance_luminance for light in owned)

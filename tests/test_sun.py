@@ -396,20 +396,20 @@ def test_cli_options(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- corpus
 
 
-def _tagged_corpus_sun(hdr: np.ndarray, half: str = "morning") -> tuple[Light, datetime, SolarPosition, float]:
-    """For a corpus sun HDR: its detected sun, and the capture time, solar position and
-    heading that benchmarks/sun_accuracy.py invents to put the sun there."""
+def _tagged_corpus_sun(hdr: np.ndarray, name: str) -> tuple[Light, datetime, SolarPosition, float, tuple[float, float, float]]:
+    """For a corpus sun HDR (scene ``name``): its detected sun, and the capture time, solar
+    position, heading and place that benchmarks/sun_accuracy.py invents to put the sun there."""
     import sys
 
     from envlight.detect import detect
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-    from sun_accuracy import PLACE, time_for_elevation
+    from sun_accuracy import place_and_time
 
     true_sun = detect(hdr).lights[0]
-    when = time_for_elevation(true_sun.elevation_deg, half)
-    position = solar_position(when, PLACE[0], PLACE[1], altitude_m=PLACE[2])
-    return true_sun, when, position, (position.azimuth_deg - true_sun.azimuth_deg) % 360.0
+    place, when = place_and_time(true_sun.elevation_deg, name)
+    position = solar_position(when, place[0], place[1], altitude_m=place[2])
+    return true_sun, when, position, (position.azimuth_deg - true_sun.azimuth_deg) % 360.0, place
 
 
 def _errors_with_and_without_metadata(path: Path, hdr: np.ndarray) -> tuple[dict, float, float]:
@@ -433,36 +433,34 @@ def _errors_with_and_without_metadata(path: Path, hdr: np.ndarray) -> tuple[dict
 @pytest.mark.corpus
 def test_clipped_sun_energy_cuts_the_sunrise_error(tmp_path: Path, corpus: dict[str, np.ndarray]) -> None:
     """The corpus sunrise as a tagged, auto-exposed, clipped sRGB JPEG: the sun is labelled
-    within 2° of the HDR sun; its energy comes from both estimates, cross-checked, and the
-    combination is no worse than the image's estimate alone (to 0.005). With the shipped prior, fitted
+    within 2° of the HDR sun and its compass from the metadata; its energy is the image's
+    estimate, the sky model's recorded beside it, and the metadata cost the rig nothing (to 0.005). With the shipped prior, fitted
     on scenes that include this one (in-sample; held-out figures: docs/accuracy.md "Sun and
     metadata")."""
     hdr = corpus["sunrise"]
-    true_sun, when, position, heading = _tagged_corpus_sun(hdr)
+    true_sun, when, position, heading, place = _tagged_corpus_sun(hdr, "sunrise")
     from sun_accuracy import phone_photo, write_tagged_jpeg  # on the path from _tagged_corpus_sun
     path = tmp_path / "sunrise.jpg"
-    write_tagged_jpeg(path, phone_photo(hdr), when, heading)
+    write_tagged_jpeg(path, phone_photo(hdr), when, heading, place)
     tagged, with_metadata, without = _errors_with_and_without_metadata(path, hdr)
     (sun,) = suns(tagged)
     assert float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))) < 2.0
     assert (sun["compass_azimuth_deg"] - position.azimuth_deg + 180) % 360 - 180 == pytest.approx(0.0, abs=2.0)
-    # measured 0.1183 without and 0.1167 with metadata (256 normals, the shipped prior, so
-    # in-sample; clipped measure alone: 0.40; with the prior before the blue-sky cue 0.147
-    # and 0.139): the combination costs nothing
+    # measured 0.1183 without and 0.1150 with metadata (256 normals, the shipped prior, so
+    # in-sample; clipped measure alone: 0.40; the sky model and the estimate combined in
+    # log space, before 2026-12-18: 0.1167): the metadata costs nothing
     assert without < 0.2 and with_metadata < 0.2
     assert with_metadata <= without + 0.005
     check = tagged["sun"]["cross_check"]
     low, high = check["prior_range"]
     assert low <= check["prior_irradiance"] <= high and check["sky_model_irradiance"] > 0
-    # with place and time the image's estimate takes no clear sky of its own (no light's cues
-    # carry one): the sun step's, at the true position, is the only one, combined with the
-    # estimate the light carried before it
-    assert not any("clear_sky_gain" in light.get("cues", {}) for light in tagged["lights"])
-    before = float(np.dot(tagged["sun"]["irradiance_measured"], LUMA_REC709))
-    assert check["prior_irradiance"] == pytest.approx(before, rel=1e-3)
-    assert check["irradiance"] == pytest.approx(math.sqrt(check["prior_irradiance"] * check["sky_model_irradiance"]), rel=1e-3)
+    # the image's estimate holds its own sky's beam (the sun's cues carry its gains) and is
+    # kept: the light's energy is the one it carried, the sky model's only recorded
+    light = tagged["lights"][tagged["sun"]["light_index"]]
+    assert "clear_sky_gain" in light["cues"] and light["irradiance_source"] == "estimated"
+    assert check["irradiance"] == pytest.approx(check["prior_irradiance"], rel=1e-9) and check["used"] == "the image's estimate"
+    assert check["prior_irradiance"] == pytest.approx(float(np.dot(light["irradiance"], LUMA_REC709)), rel=1e-3)
     assert check["agree"] == (low <= check["sky_model_irradiance"] <= high)
-    assert tagged["lights"][tagged["sun"]["light_index"]]["irradiance_source"] == "sky-model"
     # the ground, read at the true elevation (8°), allows more beam than the clear sky (13.7
     # against 11.8, measured): the clear sky bounds it
     from envlight.solar import GROUND_ALBEDO, ground_direct_ratio
@@ -530,14 +528,14 @@ def test_tagged_bracket_of_the_city_gets_its_sun_energy(tmp_path: Path, corpus: 
     from tests.clitools import run_cli
 
     truth = corpus["city"]
-    _, when, _, heading = _tagged_corpus_sun(truth)
+    _, when, _, heading, place = _tagged_corpus_sun(truth, "city")
     from sun_accuracy import write_tagged_jpeg  # on the path from _tagged_corpus_sun
 
     frames, times = hdr.simulate_bracket(truth, [-8, -6, -4, -2, 0, 2], scale=hdr.mid_grey_scale(truth))
     paths = []
     for i, frame in enumerate(frames):
         paths.append(str(tmp_path / f"city{i}.jpg"))
-        write_tagged_jpeg(Path(paths[-1]), frame, when, heading)
+        write_tagged_jpeg(Path(paths[-1]), frame, when, heading, place)
     merged = tmp_path / "city.exr"
     code, _, err = run_cli(["hdr", *paths, "-o", str(merged), "--exposure-times", ",".join(f"{t:.9g}" for t in times)], capsys)
     assert code == 0, err

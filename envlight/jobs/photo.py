@@ -138,8 +138,7 @@ def detect_photo(panorama: io.Panorama, job: DetectJob, metadata: PhotoMetadata 
     """Detection with the photo-sphere steps of docs/sun.md: a partial panorama is placed in
     its full canvas with an unknown-area mask, ``--yaw`` rolls whole columns, an LDR photo's
     clipped lights get their estimated energy (:func:`envlight.detect.recover_for_detect`;
-    with place and time without its clear-sky step, which the sun step then takes at the
-    sun's true position), and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
+    no blob is the sun where place and time put it below the horizon), and the sun step (:func:`envlight.sun.apply_sun`) labels the sun, estimates a clipped
     sun's energy and adds the sun and orientation blocks. ``score``: if given, starts the
     adaptive step's truth of the radiance detection measures (once the canvas, the yaw and the
     estimate have made it) beside detection."""

@@ -133,7 +133,7 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
 #: Each stage's revision, raised whenever its outputs change for the same input and
 #: parameters, so that a manifest written before re-runs that stage (CHANGES.md says which
 #: change raised which).
-STAGE_REVISIONS = {"detect": 5, "pseudo_hdr": 2, "cubemap": 2}
+STAGE_REVISIONS = {"detect": 6, "pseudo_hdr": 2, "cubemap": 2}
 
 
 def _stage_record(stage: str, limits: InputLimits) -> dict[str, object]:
