@@ -12,7 +12,9 @@ with EXIF GPS + DateTimeOriginal/OffsetTimeOriginal and GPano XMP.
 
 Printed per scene: sun label count, angle of the labelled sun to the true (HDR) sun, its
 compass-azimuth error, the sun/sky ratio (sun irradiance / sky diffuse horizontal
-irradiance) raw-clipped vs sky-model vs truth, and the diffuse-irradiance error
+irradiance) of the clipped measure (``clipped_ratio``), of the sun step's sky model
+(``model_ratio``: for an estimated sun the value ``sun.cross_check`` records beside it), of
+the light as the rig has it (``light_ratio``) and of the truth, and the diffuse-irradiance error
 (scale-invariant relative RMSE over 512 Fibonacci normals, envlight.evaluate) with and
 without metadata. With pvlib's ``spa.py`` importable (``--pvlib DIR``), also the solar
 position differences of both built-in algorithms against SPA on random dates.
@@ -157,12 +159,15 @@ def scenes(out: Path, rig: str = "adaptive", blobs: dict | None = None, captures
                 sun = suns[0]
                 sky = with_meta["sun"].get("sky_model", {}).get("sky_horizontal_irradiance")
                 sky_y = float(np.dot(sky, LUMA_REC709)) if sky else float("nan")
-                measured = sun.get("irradiance_measured", sun["irradiance"])
+                light_y = float(np.dot(sun["irradiance"], LUMA_REC709))
+                clipped_y = (sun["irradiance_range"][0] if sun.get("irradiance_range")
+                             else float(np.dot(sun.get("irradiance_measured", sun["irradiance"]), LUMA_REC709)))
+                check = with_meta["sun"].get("cross_check")
+                model_y = check["sky_model_irradiance"] if check else light_y if sun.get("irradiance_source") == "sky-model" else float("nan")
                 record.update(
                     angle=float(angular_distance_deg(np.asarray(sun["direction"]), np.asarray(true_sun.direction))),
                     compass_error=(sun["compass_azimuth_deg"] - position.azimuth_deg + 180.0) % 360.0 - 180.0,
-                    raw_ratio=float(np.dot(measured, LUMA_REC709)) / sky_y,
-                    model_ratio=float(np.dot(sun["irradiance"], LUMA_REC709)) / sky_y,
+                    clipped_ratio=clipped_y / sky_y, model_ratio=model_y / sky_y, light_ratio=light_y / sky_y,
                     # the region the prediction matched (or, when it matched none, the image's own sun)
                     detected_angle=float(angular_distance_deg(np.asarray(with_meta["sun"].get("detected_direction", sun["direction"])),
                                                               np.asarray(true_sun.direction))),

@@ -126,7 +126,9 @@ class SunParams:
     ground_albedo: for a sun whose estimate carries the ground-against-sky cue (envlight.recover),
         ``E_up`` is at most what the ground reads at the true elevation
         (:func:`envlight.solar.ground_direct_ratio` with this albedo; fitted,
-        :data:`envlight.solar.GROUND_ALBEDO`); 0: the clear sky alone.
+        :data:`envlight.solar.GROUND_ALBEDO`); 0: the clear sky alone. Such a sun keeps its
+        estimate, so for it this, ``estimate`` and ``linke_turbidity`` set only the value
+        recorded beside it (:func:`cross_check`).
     """
 
     method: str = "meeus1998"
@@ -421,7 +423,7 @@ def cross_check(prior: float, prior_range: tuple[float, float] | None, sky_model
     already holds its sky's direct beam (:func:`envlight.recover.recover_clipped`).
     Combining the two, ``sqrt(prior · sky_model)``, pulled the estimate towards the clipped
     measure (``sky_model`` is at most ``sqrt(E_clip · E_up)``): on the 8 sun scenes × 13
-    captures, held out, tagged photos scored 0.250 against 0.178 without their metadata
+    captures, held out, tagged photos scored 0.250 against 0.179 without their metadata
     (docs/accuracy.md "Sun and metadata"). Domain: both > 0."""
     low, high = prior_range if prior_range is not None else (prior, prior)
     return {

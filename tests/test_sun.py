@@ -545,6 +545,38 @@ def test_tagged_bracket_of_the_city_gets_its_sun_energy(tmp_path: Path, corpus: 
     assert with_metadata < 0.6 * without, (with_metadata, without)
 
 
+def test_an_estimated_sun_keeps_the_images_energy_with_place_and_time() -> None:
+    """The sunny scene's photo with place and time putting the sun up: the sun light keeps
+    the energy the image's estimate gave it (the same as without metadata, to rounding) and
+    ``irradiance_source`` "estimated"; the sun step's own value only goes into
+    ``sun.cross_check``, beside the estimate and its range (``sun._sun_energy``)."""
+    from synthetic import sunny_scene
+    from test_recover import MEAN, photo_of
+
+    from envlight import io
+    from envlight.jobs import detect_panorama
+    from envlight.metadata import PhotoMetadata
+
+    scene, _ = sunny_scene()
+    photo, _ = photo_of(scene, MEAN)
+    panorama = io.Panorama.from_array(photo, kind="ldr", path="<sunny>")
+    job = DetectJob(images=False, read_metadata=False)
+    metadata = PhotoMetadata(latitude=52.09, longitude=5.12, time_utc=datetime(2023, 6, 21, 8, 0, tzinfo=timezone.utc),
+                             sources={"latitude": "override", "longitude": "override", "time_utc": "override"})
+    tagged, plain = (detect_panorama(panorama, job, m)[2] for m in (metadata, None))
+    assert tagged["sun"]["status"] == "found"
+    sun = tagged["lights"][tagged["sun"]["light_index"]]
+    (before,) = [light for light in plain["lights"] if light.get("kind") == "sun"]
+    assert sun["kind"] == "sun" and sun["irradiance_source"] == "estimated" and "irradiance_measured" not in sun
+    assert sun["irradiance"] == pytest.approx(before["irradiance"], rel=1e-4)
+    check = tagged["sun"]["cross_check"]
+    energy = float(np.dot(sun["irradiance"], LUMA_REC709))
+    assert check["used"] == "the image's estimate" and check["irradiance"] == pytest.approx(energy, rel=1e-3)
+    assert check["prior_range"] == pytest.approx(sun["irradiance_range"], rel=1e-3)
+    assert check["sky_model_irradiance"] != pytest.approx(energy, rel=0.05)  # a value of its own, recorded
+    assert check["sky_model_over_prior"] == pytest.approx(check["sky_model_irradiance"] / check["prior_irradiance"], rel=1e-3)
+
+
 def test_a_hazy_ground_bounds_the_sun_step_below_the_clear_sky() -> None:
     """The sunny scene with its ground at a fifth (the beam hazed away) and place and time:
     the sun step's upper bound is the ground's reading, ``ground_dni_over_dhi · E_sky,h``,
