@@ -150,8 +150,9 @@ def annotate_lights(lights: list[Light], labels: np.ndarray, recovered: RecoverR
     a sun's ``prior_gain``, ``clear_sky_gain`` and ``ground_gain`` when they were combined) and
     ``kind`` "sun" for a recognised sun's light — the one light that holds most of the sun's
     added energy (its disc; the rest of its blob, where detection cut it into other lights,
-    is estimated light, not more suns, whose own measure stays its low bound, so that the
-    sun's low bound, its whole blob's, counts theirs again) — with ``direction_uncertainty_deg`` its
+    is estimated light, not more suns; each keeps its own measure as its low bound, while the
+    sun's low bound is its whole blob's measure, so theirs is counted twice) — with
+    ``direction_uncertainty_deg`` its
     blob's equivalent angular radius (the sun is inside the clipped region it was placed in);
     a light with clipped pixels that no estimate
     reached gets ``irradiance_range`` ``(E, None)``, a lower bound only. ``measured_luma``,
