@@ -456,3 +456,8 @@ def test_run_chains_detect_pseudo_hdr_and_cubemap_for_ldr(tmp_path, capsys):
     assert np.all(np.isfinite(hdr)) and hdr.max() > 0
     code, _, err = _run(args, capsys)
     assert code == 0 and "up to date" in err
+    for stage in manifest["stages"].values():  # as the version before per-stage revisions recorded them: 3 for every stage
+        stage["params"]["revision"] = 3
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    code, _, err = _run(args, capsys)
+    assert code == 0 and "ran detect" in err and "pseudo_hdr" not in err and "cubemap" not in err, err  # only detect changed since

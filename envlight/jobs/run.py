@@ -132,8 +132,9 @@ def cubemap_stage(params: CubemapParams = CubemapParams(), *, dtype: str = "half
 
 #: Each stage's revision, raised whenever its outputs change for the same input and
 #: parameters, so that a manifest written before re-runs that stage (CHANGES.md says which
-#: change raised which).
-STAGE_REVISIONS = {"detect": 6, "pseudo_hdr": 2, "cubemap": 2}
+#: change raised which). Revisions only rise: every stage started from the one revision all
+#: stages shared before (3), so a manifest of then keeps the stages whose output has not changed.
+STAGE_REVISIONS = {"detect": 6, "pseudo_hdr": 3, "cubemap": 3}
 
 
 def _stage_record(stage: str, limits: InputLimits) -> dict[str, object]:
