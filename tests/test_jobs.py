@@ -224,6 +224,11 @@ def test_the_sun_step_takes_the_estimates_ground_albedo() -> None:
     assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2)).sun_params().ground_albedo == 0.2
     assert DetectJob(recover=RecoverParams(sun_linke_turbidity=5.0)).sun_params().linke_turbidity == 5.0
     assert DetectJob(recover=RecoverParams(sun_ground_albedo=0.2), sun=SunParams(ground_albedo=0.3)).sun_params().ground_albedo == 0.3
+    # --sun-tolerance changes the tolerance only: recover's albedo and turbidity stay the sun step's
+    from envlight.jobs.options import _with_photo_options
+
+    tolerant = _with_photo_options(DetectJob(recover=RecoverParams(sun_ground_albedo=0.2, sun_linke_turbidity=5.0)), {"sun_tolerance": 5.0}).sun_params()
+    assert (tolerant.tolerance_deg, tolerant.ground_albedo, tolerant.linke_turbidity) == (5.0, 0.2, 5.0)
     # and detection uses them: a photo with place and time records the sun step's parameters
     from datetime import datetime, timezone
 

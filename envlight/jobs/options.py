@@ -65,14 +65,15 @@ class DetectJob:
     def sun_params(self) -> SunParams:
         """The sun step's parameters: ``sun`` as given, else the defaults with ``recover``'s
         ground albedo and clear-sky turbidity — one sky and ground for the image's own sun
-        estimate and the sun step's bound."""
+        estimate and the sun step's bound (a ``sun`` built from this one, as ``--sun-tolerance``
+        does, keeps them)."""
+        from envlight.recover import RecoverParams
         from envlight.sun import SunParams
 
         if self.sun is not None:
             return self.sun
-        if self.recover is None:
-            return SunParams()
-        return SunParams(ground_albedo=self.recover.sun_ground_albedo, linke_turbidity=self.recover.sun_linke_turbidity)
+        recover = self.recover or RecoverParams()
+        return SunParams(ground_albedo=recover.sun_ground_albedo, linke_turbidity=recover.sun_linke_turbidity)
 
     def record(self) -> dict[str, Any]:
         """The job's settings beyond ``params`` for the JSON ``params`` block."""
@@ -159,7 +160,6 @@ def detect_job(options: Mapping[str, Any]) -> DetectJob:
 def _with_photo_options(job: DetectJob, options: Mapping[str, Any]) -> DetectJob:
     """``job`` with the photo-sphere options of :func:`detect_job` applied."""
     from envlight.metadata import PhotoOverrides, parse_offset_option, parse_time_option
-    from envlight.sun import SunParams
 
     yaw = float(options.get("yaw") or 0.0)
     check_range("yaw", yaw, -360.0, 360.0)
@@ -170,7 +170,8 @@ def _with_photo_options(job: DetectJob, options: Mapping[str, Any]) -> DetectJob
         heading_deg=options.get("heading"),
         utc_offset_minutes=parse_offset_option(options["utc_offset"]) if options.get("utc_offset") else None,
     )
-    sun = SunParams(tolerance_deg=options["sun_tolerance"]) if options.get("sun_tolerance") else None
+    # the job's own sun step with the tolerance changed: recover's albedo and turbidity kept
+    sun = dataclasses.replace(job.sun_params(), tolerance_deg=options["sun_tolerance"]) if options.get("sun_tolerance") else None
     return dataclasses.replace(job, photo=overrides if overrides != PhotoOverrides() else None, yaw_deg=yaw,
                                sun=sun, read_metadata=not options.get("no_metadata"))
 
