@@ -503,8 +503,8 @@ def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int |
     crop's size at the canvas scale and pasted at (left, top), wrapping across the seam.
     ``analysis_width`` caps the canvas width (the crop is scaled with it), so a 16K-wide
     ``FullPanoWidthPixels`` does not cost a 16K canvas when detection runs at 2K.
-    ``pixels`` ``(h, w)`` or ``(h, w, C)`` with at most 4 channels (OpenCV's area resize
-    takes no more at a non-integer ratio: place RGB and masks apart).
+    ``pixels`` ``(h, w)`` (placed as one channel) or ``(h, w, C)``, any ``C`` (resized four
+    channels at a time: OpenCV's area resize takes no more at a non-integer ratio).
     Returns ``(canvas (H, W, C) float32, valid (H, W) bool)``; unknown pixels are 0 and
     ``valid`` False there.
     """
@@ -520,10 +520,12 @@ def place_in_canvas(pixels: np.ndarray, crop: PanoCrop, *, analysis_width: int |
     w = min(max(1, int(round(crop.width * scale))), full_w)
     h = min(max(1, int(round(crop.height * scale))), full_h - top)
     image = np.asarray(pixels, dtype=np.float32)
+    if image.ndim == 2:
+        image = image[:, :, None]
     if image.shape[:2] != (h, w):
-        image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if image.shape[1] > w else cv2.INTER_LINEAR)
-        if image.ndim == 2:
-            image = image[:, :, None]
+        method = cv2.INTER_AREA if image.shape[1] > w else cv2.INTER_LINEAR
+        image = np.concatenate([cv2.resize(image[:, :, c : c + 4], (w, h), interpolation=method).reshape(h, w, -1)
+                                for c in range(0, image.shape[2], 4)], axis=2)
     canvas = np.zeros((full_h, full_w, image.shape[2]), dtype=np.float32)
     valid = np.zeros((full_h, full_w), dtype=bool)
     first = min(w, full_w - left)  # the columns before the seam, then the rest from column 0

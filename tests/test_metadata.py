@@ -215,13 +215,20 @@ def test_place_in_canvas_wraps_the_seam_and_scales() -> None:
     np.testing.assert_array_equal(placed[5:15, :10], ramp[:, 10:])
     small, small_valid = place_in_canvas(stored, crop, analysis_width=20)
     assert small.shape == (10, 20, 3) and small_valid.sum() == 50
+    # any number of channels, at a non-integer area ratio too (OpenCV resizes at most four at
+    # a time there), each placed as alone; and a 2-D map, resized or not, as one channel
+    planes = np.random.default_rng(0).random((11, 23, 5)).astype(np.float32)
+    together, _ = place_in_canvas(planes, crop)
+    for c in range(5):
+        np.testing.assert_array_equal(together[:, :, c], place_in_canvas(planes[:, :, c : c + 1], crop)[0][:, :, 0])
+    assert place_in_canvas(np.ones((10, 20)), crop)[0].shape == place_in_canvas(np.ones((5, 10)), crop)[0].shape == (20, 40, 1)
 
 
 def test_a_scaled_partial_sphere_goes_through_hdr_and_run(tmp_path: Path) -> None:
     """A 300×100 stored copy of a 270×90 crop of a 540×270 canvas (a non-integer area
-    resize): the pseudo-HDR's radiance and its masks are placed apart, so OpenCV's area
-    resize never sees more than 4 channels (packed into one 5-plane array it refused:
-    review 2026-12-18)."""
+    resize): the pseudo-HDR's radiance and its two masks, five planes, are placed in one
+    call, which OpenCV's area resize refuses for more than 4 channels at such a ratio
+    unless :func:`envlight.metadata.place_in_canvas` splits them."""
     from envlight.cli import main
 
     rgb = np.full((100, 300, 3), 120, np.uint8)

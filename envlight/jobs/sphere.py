@@ -7,7 +7,8 @@ canvas with a mask of the unknown part (:func:`envlight.jobs.photo.detect_photo`
 the part the phone did not see black (zero radiance), so that a cube map's faces and
 directions are the sphere's, not the crop stretched to 2:1: ``cubemap`` and ``run``'s cube
 map (:func:`read_sphere`), ``hdr``'s pseudo-HDR and ``run``'s (the crop's codes expanded,
-then placed: :func:`sphere_codes`, :func:`place_result`), ``preview`` (:func:`place_sphere`).
+then placed: :func:`sphere_codes`, :func:`place_result`), ``preview`` (:func:`place_sphere`;
+with ``--lights``, :func:`read_sphere`).
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def sphere_limits(limits: InputLimits, crop: PanoCrop | None) -> InputLimits:
 
 
 def place_sphere(pixels: np.ndarray, crop: PanoCrop, analysis_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``pixels`` ``(h, w[, C ≤ 4])`` in the full canvas of ``crop``
+    """``pixels`` ``(h, w[, C])`` in the full canvas of ``crop``
     (:func:`envlight.metadata.place_in_canvas`: ``(canvas, valid)``, unknown pixels 0), at
     most :func:`canvas_width` wide."""
     return place_in_canvas(pixels, crop, analysis_width=canvas_width(crop, pixels.shape[:2], analysis_width))
@@ -123,6 +124,7 @@ def place_result(result: HDRResult, crop: PanoCrop | None) -> HDRResult:
     mask the part it did (so its clipped share is the photo's)."""
     if crop is None:
         return result
-    radiance, known = place_sphere(result.radiance, crop)
-    masks, _ = place_sphere(np.stack([result.clipped, result.underexposed], axis=2).astype(np.float32), crop)
-    return dataclasses.replace(result, radiance=radiance, clipped=masks[:, :, 0] >= 0.5, underexposed=masks[:, :, 1] >= 0.5, known=known)
+    planes = np.concatenate([result.radiance, result.clipped[:, :, None], result.underexposed[:, :, None]], axis=2, dtype=np.float32)
+    canvas, known = place_sphere(planes, crop)
+    return dataclasses.replace(result, radiance=np.ascontiguousarray(canvas[:, :, :3]), clipped=canvas[:, :, 3] >= 0.5,
+                               underexposed=canvas[:, :, 4] >= 0.5, known=known)
