@@ -443,6 +443,12 @@ def test_whole_sphere_commands_take_a_partial_sphere(tmp_path: Path, capsys: pyt
     code, _, err = run_cli(["preview", str(path), "-o", str(tmp_path / "preview.png"), "--width", "32", "--height", "24"], capsys)
     assert code == 0, err
     assert shown[0].shape == (128, 256, 3) and not shown[0][:24].any() and shown[0][24:104].min() > 0.0
+    code, _, err = run_cli(["detect", str(path), "-o", str(tmp_path / "lights")], capsys)
+    assert code == 0, err
+    lights = next((tmp_path / "lights").rglob("lights.json"))
+    code, _, err = run_cli(["preview", str(path), "--lights", str(lights), "-o", str(tmp_path / "preview2.png"), "--width", "32", "--height", "24"], capsys)
+    assert code == 0, err  # from a lights.json, no detection: the same canvas rendered
+    np.testing.assert_array_equal(shown[1], shown[0])
     code, _, err = run_cli(["run", str(near), "-o", str(tmp_path / "run")], capsys)
     assert code == 0 and "ran detect, pseudo_hdr, cubemap" in err, err
     manifest_path = tmp_path / "run" / "near" / "manifest.json"
