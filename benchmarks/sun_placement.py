@@ -28,9 +28,11 @@ direction is compared with the truth's source. Methods:
 
 ``--synthetic``: instead, the synthetic clear skies of ``tests/synthetic.sunny_scene``
 (Perez-like, brighter towards the horizon, a known sun) at 4°, 8°, 12° and 20° elevation,
-under mean and geometric metering at 0 and +1 EV.
+under mean and geometric metering at 0 and +1 EV; with ``--tone-mapped``, those skies at
+10°, 25°, 40°, 55° and 70°, two seeds, through Reinhard's and the ACES curve under both
+meterings (40 photos: the suns a tone curve leaves only a small core, docs/detect.md).
 
-Prints every case's angle per method and the uncertainty the rig states for it
+Prints every case's angle per method (or "no sun"), how many cases had a recognised sun, and the uncertainty the rig states for it
 (``direction_uncertainty_deg``: the blob's equivalent angular radius), and, per method, how
 many are within 3° and how many within that stated uncertainty, with the angle's median and
 90th-percentile share of it. Trials only: the package
@@ -221,6 +223,7 @@ def main() -> int:
     parser.add_argument("--captures", default=",".join(CAPTURES), help="envlight.capture.ALL_CAPTURES names")
     parser.add_argument("--methods", default="shipped,gradient,widest-row")
     parser.add_argument("--synthetic", action="store_true", help="the synthetic skies of tests/synthetic.py instead of the corpus")
+    parser.add_argument("--tone-mapped", action="store_true", help="with --synthetic: the tone-mapped synthetic skies")
     args = parser.parse_args()
     captures = capture_names(parser, args.captures)
     blobs = load_blobs(args.holdout) if args.holdout else None
@@ -228,7 +231,9 @@ def main() -> int:
     angles: dict[str, list[float]] = {m: [] for m in methods}
     stated: list[float] = []
     print("| scene | capture | " + " | ".join(methods) + " | stated uncertainty |\n|---|---|" + "---|" * (len(methods) + 1))
-    for name, key, capture, image, clipped, params in (synthetic_cases() if args.synthetic else corpus_cases(captures, blobs)):
+    cases = 0
+    for name, key, capture, image, clipped, params in (synthetic_cases(args.tone_mapped) if args.synthetic else corpus_cases(captures, blobs)):
+        cases += 1
         suns = [e.blob for e in recover_clipped(image, clipped, params).estimates if e.kind == "sun"]
         if not suns:
             print(f"| {name} | {capture} | " + " | ".join("no sun" for _ in methods) + " | |")
@@ -242,6 +247,7 @@ def main() -> int:
             cells.append(f"{angle:.1f}°")
         stated.append(suns[0].radius_deg)
         print(f"| {name} | {capture} | " + " | ".join(cells) + f" | {suns[0].radius_deg:.1f}° |")
+    print(f"a sun recognised in {len(stated)} of {cases} cases")
     for method in methods:
         values = angles[method]
         ratio = np.asarray(values) / np.asarray(stated)
@@ -269,7 +275,7 @@ def corpus_cases(captures: list[str], blobs: dict[str, np.ndarray] | None):
                 yield name, key, capture, image, clipped, params
 
 
-def synthetic_cases():
+def synthetic_cases(tone_mapped: bool = False):
     """The same for tests/synthetic.sunny_scene skies (see the module docstring)."""
     sys.path.insert(0, str(ROOT / "tests"))
     from synthetic import sunny_scene
@@ -278,12 +284,18 @@ def synthetic_cases():
     from envlight.clipping import at_clip_level
     from envlight.transfer import srgb_to_linear
 
-    for elevation in (4.0, 8.0, 12.0, 20.0):
-        scene, truth = sunny_scene(sun_elevation_deg=elevation)
-        for capture in (CaptureParams("mean"), CaptureParams("geometric"), CaptureParams("mean", ev=1.0), CaptureParams("geometric", ev=1.0)):
+    if tone_mapped:
+        skies = [(elevation, seed) for elevation in (10.0, 25.0, 40.0, 55.0, 70.0) for seed in (0, 1)]
+        captures = [CaptureParams(metering, tone=tone) for tone in ("reinhard", "aces") for metering in ("mean", "geometric")]
+    else:
+        skies = [(elevation, 0) for elevation in (4.0, 8.0, 12.0, 20.0)]
+        captures = [CaptureParams("mean"), CaptureParams("geometric"), CaptureParams("mean", ev=1.0), CaptureParams("geometric", ev=1.0)]
+    for elevation, seed in skies:
+        scene, truth = sunny_scene(sun_elevation_deg=elevation, seed=seed)
+        for capture in captures:
             linear = srgb_to_linear(photograph(scene, capture) / np.float32(255.0))
-            yield (f"sun at {elevation:g}°", np.asarray(truth["direction"]), f"{capture.metering} {capture.ev:+g} EV", linear,
-                   at_clip_level(linear, 1.0).astype(np.float32), RecoverParams())
+            yield (f"sun at {elevation:g}° (seed {seed})", np.asarray(truth["direction"]), f"{capture.metering} {capture.ev:+g} EV {capture.tone}",
+                   linear, at_clip_level(linear, 1.0).astype(np.float32), RecoverParams())
 
 
 if __name__ == "__main__":
