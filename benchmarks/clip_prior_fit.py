@@ -37,11 +37,11 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from scenes import SUN_SCENES, resampled, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, photo_file, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.blobs import FEATURES, MIN_MEASURED_SHARE, clipped_blobs  # noqa: E402
-from envlight.capture import CAPTURES, CaptureParams, exposure_scale, photograph  # noqa: E402
+from envlight.capture import CAPTURES, CaptureParams, exposure_scale  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
 from envlight.detect import luminance  # noqa: E402
 from envlight.evaluate import EvalParams, dominant_source  # noqa: E402
@@ -80,8 +80,7 @@ def collect(folder: Path, widths: tuple[int | None, ...] = (None,)) -> dict[str,
 
 def _collect_photo(rows: dict[str, list], file: Path, name: str, truth: np.ndarray, key: np.ndarray | None, capture: str, params: CaptureParams) -> None:
     """:func:`collect`'s rows for one photo of ``truth`` (written to ``file``, read back)."""
-    io.write_image(file, photograph(truth, params))
-    photo = io.read_panorama(file, analysis_width=2048)
+    photo = photo_file(truth, params, file, analysis_width=2048)
     pixels = photo.pixels
     clipped = photo.clipped if photo.clipped is not None else at_clip_level(pixels, 1.0).astype(np.float32)
     pixels, clipped, _ = at_work_width(pixels, clipped, None, RecoverParams().work_width)  # as recover_clipped sees it

@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from scenes import resampled  # noqa: E402
+from scenes import photo_file, resampled  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.effects import EffectsParams, apply_effects  # noqa: E402
@@ -263,7 +263,7 @@ def phone_table(blobs_npz: Path | None = None) -> None:
     from clip_prior_fit import load_blobs
     from photo_bench import held_out_recover
 
-    from envlight.capture import CaptureParams, photograph
+    from envlight.capture import CaptureParams
 
     blobs = load_blobs(blobs_npz) if blobs_npz else None
 
@@ -275,8 +275,7 @@ def phone_table(blobs_npz: Path | None = None) -> None:
             hdr = io.read_panorama(CORPUS / f"{name}.exr")
             reference = prepare_truth(hdr.pixels, EvalParams())
             path = Path(tmp) / f"{name}.png"
-            io.write_image(path, photograph(hdr.pixels, CaptureParams("mean")))
-            photo = io.read_panorama(path)
+            photo = photo_file(hdr.pixels, CaptureParams("mean"), path)
             radiance, _, full = detect_panorama(photo, DetectJob(rig="full", images=False, read_metadata=False,
                                                                  recover=held_out_recover(blobs, name)))
             adaptive = apply_effects(full, radiance)

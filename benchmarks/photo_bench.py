@@ -62,10 +62,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_prior, load_blobs  # noqa: E402
-from scenes import SUN_SCENES, capture_names, resampled, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, capture_names, photo_file, resampled, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
-from envlight.capture import ALL_CAPTURES, CAPTURES, exposure_scale, photograph  # noqa: E402
+from envlight.capture import ALL_CAPTURES, CAPTURES, exposure_scale  # noqa: E402
 from envlight.clipping import at_clip_level  # noqa: E402
 from envlight.detect import DetectParams  # noqa: E402
 from envlight.evaluate import EvalParams, TruthReference, prepare_truth, score_rig  # noqa: E402
@@ -120,8 +120,7 @@ def run(names: list[str], captures: list[str], methods: list[str], folder: Path,
         for capture in captures:
             params = ALL_CAPTURES[capture]
             path = folder / f"{name}-{capture}.png"
-            io.write_image(path, photograph(photographed, params))
-            photo = io.read_panorama(path)
+            photo = photo_file(photographed, params, path)
             clipped_share = float(np.mean(at_clip_level(photo.pixels, 1.0)))
             for method in methods:
                 start = time.perf_counter()
@@ -184,8 +183,7 @@ def timing(repeat: int) -> None:
         for name in ("city", "noon_grass", "studio", "interior", "chinese_garden", "forest"):
             truth = resampled(io.read_panorama(paths[name]).pixels, 2048)
             path = Path(tmp) / f"{name}.png"
-            io.write_image(path, photograph(truth, CAPTURES["mean"]))
-            photo = io.read_panorama(path)
+            photo = photo_file(truth, CAPTURES["mean"], path)
             times: dict[str, list[float]] = {"prior": [], "none": []}
             for _ in range(repeat):
                 for method in ("prior", "none"):

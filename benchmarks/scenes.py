@@ -8,6 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from envlight.capture import CaptureParams
+from envlight.io import Panorama
+
 ROOT = Path(__file__).resolve().parent.parent
 CORPUS = ROOT / "fixtures" / "corpus"
 TRAIN = ROOT.parent / "shared" / "corpus-train"
@@ -20,6 +23,18 @@ def scene_paths() -> dict[str, Path]:
     paths = {p.stem: p for p in sorted(CORPUS.glob("*.exr"))}
     paths.update({p.stem: p for p in sorted(TRAIN.glob("*.hdr"))})
     return paths
+
+
+def photo_file(truth: np.ndarray, params: CaptureParams, path: Path, *, analysis_width: int | None = None) -> Panorama:
+    """``truth`` photographed by :func:`envlight.capture.photograph` under ``params``, written
+    to ``path`` (its encoding: PNG, or the capture's own JPEG already in the codes) and read
+    back as the CLI reads a photo (:func:`envlight.io.read_panorama`, at ``analysis_width``):
+    every benchmark's phone photo of a scene."""
+    from envlight import io
+    from envlight.capture import photograph
+
+    io.write_image(path, photograph(truth, params))
+    return io.read_panorama(path, analysis_width=analysis_width)
 
 
 def resampled(pixels: np.ndarray, width: int) -> np.ndarray:

@@ -54,7 +54,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from clip_prior_fit import load_blobs  # noqa: E402
 from photo_bench import held_out_recover  # noqa: E402
-from scenes import SUN_SCENES, capture_names, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, capture_names, photo_file, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.blobs import BLOB_CLIPPED, CONTOUR_LUMINANCE, Blob  # noqa: E402
@@ -270,8 +270,7 @@ def corpus_cases(captures: list[str], blobs: dict[str, np.ndarray] | None):
             params = held_out_recover(blobs, name) or RecoverParams()
             for capture in captures:
                 file = tmp / f"{name}-{capture}.png"
-                io.write_image(file, photograph(truth, ALL_CAPTURES[capture]))
-                image, clipped = analysis_image(io.read_panorama(file, analysis_width=2048).pixels, 2048, clip_level=1.0)
+                image, clipped = analysis_image(photo_file(truth, ALL_CAPTURES[capture], file, analysis_width=2048).pixels, 2048, clip_level=1.0)
                 yield name, key, capture, image, clipped, params
 
 
