@@ -461,16 +461,15 @@ def _sky_gain(gains: dict[str, float]) -> float | None:
 
 
 def _full_resolution_members(blobs: list[Blob], small_shape: tuple[int, int], clipped: np.ndarray,
-                             full_labels: tuple[np.ndarray, int] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+                             full_labels: tuple[np.ndarray, int] | None) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each blob's pixels in the full-resolution ``clipped`` map: the connected components of
     its clipped pixels that overlap the blob (found at ``small_shape``) most;
-    ``full_labels``: :func:`envlight.detect.label_regions` of that map, if the caller has it."""
-    from envlight.detect import label_regions
-
+    ``full_labels``: :func:`envlight.detect.label_regions` of that map (None when it is at
+    ``small_shape``: the blobs' own pixels)."""
     h, w = clipped.shape
-    if (h, w) == tuple(small_shape):
+    if full_labels is None:
         return [(b.rows, b.cols) for b in blobs]
-    labels, count = full_labels if full_labels is not None else label_regions(clipped >= BLOB_CLIPPED)
+    labels, count = full_labels
     small = np.zeros(small_shape, dtype=np.int64)
     for i, b in enumerate(blobs, start=1):
         small[b.rows, b.cols] = i

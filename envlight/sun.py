@@ -422,7 +422,7 @@ def cross_check(prior: float, prior_range: tuple[float, float] | None, sky_model
     the sky model falls inside the prior's range, and the value used — the image's, which
     already holds its sky's direct beam (:func:`envlight.recover.recover_clipped`).
     Combining the two, ``sqrt(prior · sky_model)``, pulled the estimate towards the clipped
-    measure (``sky_model`` is at most ``sqrt(E_clip · E_up)``): on the 8 sun scenes × 13
+    measure (``sky_model`` is ``sqrt(E_clip · E_up)`` under the default ``estimate``): on the 8 sun scenes × 13
     captures, held out, tagged photos scored 0.250 against 0.179 without their metadata
     (docs/accuracy.md "Sun and metadata"). Domain: both > 0."""
     low, high = prior_range if prior_range is not None else (prior, prior)

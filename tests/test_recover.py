@@ -32,6 +32,7 @@ from envlight.frame import (
     LUMA_REC709,
     angular_distance_deg,
     azimuth_elevation_to_direction,
+    pixel_to_azimuth_elevation,
     pixel_to_direction,
     row_solid_angles,
     small_circle_centre,
@@ -134,8 +135,8 @@ def test_a_sunny_photo_gets_one_hard_shadow_sun_at_the_sun() -> None:
 
 
 def _azimuth_elevation_deg(h: int = 256, w: int = 512) -> tuple[np.ndarray, np.ndarray]:
-    d = pixel_to_direction(np.arange(w)[None, :], np.arange(h)[:, None], w, h)
-    return np.degrees(np.arctan2(d[..., 0], -d[..., 2])), np.degrees(np.arcsin(d[..., 1]))
+    azimuth, elevation = np.broadcast_arrays(*pixel_to_azimuth_elevation(np.arange(w)[None, :], np.arange(h)[:, None], w, h))
+    return np.degrees(azimuth), np.degrees(elevation)
 
 
 def _white_wall(half_width_deg: float = 25.0, low_deg: float = -20.0, top_deg: float = 25.0, level: float = 3.0) -> np.ndarray:
@@ -940,6 +941,7 @@ def test_a_small_core_near_the_horizon_keeps_its_clipped_measure() -> None:
     assert (dni_3 / dhi_3) / (dni_7 / dhi_7) > 8.0  # the bound's reason, at the bound (a check of the docs' figure)
 
 
+@pytest.mark.corpus
 def test_the_corpus_city_tone_mapped_gets_its_sun() -> None:
     """The corpus city through Reinhard's curve under mean metering clips its sun to a core
     of 7.1e-4 of the photo's energy (measured 2026-12-18): one hard-shadow key light within
@@ -1038,3 +1040,22 @@ def test_a_suns_blob_cut_into_several_lights_is_one_sun() -> None:
     (key,) = [light for light in result.lights if light.kind == "sun"]
     assert angular_distance_deg(np.asarray(key.direction), np.asarray(sun_centre(sun.blob))) < 2.0
     assert key.irradiance_luminance == max(light.irradiance_luminance for light in owned)
+
+
+def test_a_sun_that_added_nothing_is_the_light_covering_it() -> None:
+    """A recognised sun of gain 1 (possible with ``sun_min_gain`` = 1: its estimate kept the
+    clipped measure) adds no energy anywhere: the light covering most of its pixels is the
+    sun (``clipping._main_label``'s fallback), not whichever light comes first."""
+    scene, _ = sunny_scene()
+    photo, clipped = photo_of(scene, MEAN)
+    recovered = recover_clipped(photo, clipped)
+    ((index, sun),) = [(i, e) for i, e in enumerate(recovered.estimates) if e.kind == "sun"]
+    kept = replace(sun, gain=1.0, irradiance_range=(sun.irradiance_range[0], sun.irradiance_range[0]))
+    estimates = tuple(kept if i == index else e for i, e in enumerate(recovered.estimates))
+    owner = np.where(recovered.owner == index + 1, index + 1, 0).astype(np.int32)  # the sun's pixels only
+    photo = photo.copy()
+    photo[2:22, 300:340] = np.float32(0.95)  # a brighter, unclipped light near the zenith: label 1
+    result = detect(photo, DetectParams(), clip_level=1.0, clipped=clipped, recovered=replace(recovered, image=photo, estimates=estimates, owner=owner))
+    assert result.lights[0].kind is None and result.lights[0].elevation_deg > 70.0
+    (key,) = [light for light in result.lights if light.kind == "sun"]
+    assert angular_distance_deg(np.asarray(key.direction), np.asarray(sun_centre(sun.blob))) < 3.0
