@@ -62,7 +62,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
 from clip_prior_fit import PAIR, TARGETS, WEIGHT_POWER, fit_ground_albedo, fit_prior, load_blobs  # noqa: E402
-from scenes import SUN_SCENES, capture_names, photo_file, resampled, scene_paths  # noqa: E402
+from scenes import SUN_SCENES, capture_names, photo_file, resampled, scene_names, scene_paths  # noqa: E402
 
 from envlight import io  # noqa: E402
 from envlight.capture import ALL_CAPTURES, CAPTURES, exposure_scale  # noqa: E402
@@ -227,7 +227,7 @@ def main() -> None:
     blobs = None
     if args.holdout:
         blobs = load_blobs(args.holdout)
-    names = [s for s in args.scenes.split(",") if s] or list(scene_paths())
+    names = scene_names(parser, args.scenes, list(scene_paths()))
     captures = capture_names(parser, args.captures)
     methods = [m for m in args.methods.split(",") if m]
     unknown = sorted(set(methods) - set(METHODS))

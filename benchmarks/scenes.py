@@ -49,6 +49,16 @@ def resampled(pixels: np.ndarray, width: int) -> np.ndarray:
     return cv2.resize(pixels, (width, width // 2), interpolation=cv2.INTER_LINEAR)
 
 
+def scene_names(parser: argparse.ArgumentParser, value: str, allowed: tuple[str, ...] | list[str], option: str = "--scenes") -> list[str]:
+    """The ``option`` list (comma-separated names of ``allowed``; empty: all of them), or
+    the parser's error naming the unknown ones and the allowed values."""
+    names = [name for name in value.split(",") if name] or list(allowed)
+    unknown = sorted(set(names) - set(allowed))
+    if unknown:
+        parser.error(f"unknown {option} {', '.join(unknown)}: scenes are {', '.join(allowed)}")
+    return names
+
+
 def capture_names(parser: argparse.ArgumentParser, value: str) -> list[str]:
     """The ``--captures`` list (comma-separated :data:`envlight.capture.ALL_CAPTURES` names),
     or the parser's error naming the unknown ones and the allowed values."""

@@ -288,11 +288,9 @@ def main() -> None:
         brackets(Path(args.out), args.rig)
         return
     from clip_prior_fit import load_blobs
-    from scenes import SUN_SCENES, capture_names
+    from scenes import SUN_SCENES, capture_names, scene_names
 
-    names = SUN_SCENES if args.scenes == "all" else tuple(args.scenes.split(","))
-    if set(names) - set(SUN_SCENES):
-        parser.error(f"unknown --scenes {', '.join(sorted(set(names) - set(SUN_SCENES)))}: sun scenes are {', '.join(SUN_SCENES)} or all")
+    names = tuple(scene_names(parser, "" if args.scenes == "all" else args.scenes, SUN_SCENES))
     scenes(Path(args.out), args.rig, load_blobs(args.holdout) if args.holdout else None, tuple(capture_names(parser, args.captures)), names)
     if args.pvlib:
         against_spa(args.pvlib)
